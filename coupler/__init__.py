@@ -1,0 +1,1 @@
+"""Snowdrift coupler: case I/O, scenes, OpenFOAM driver, sampling, stage loop, CLI."""
