@@ -1,2 +1,119 @@
-def main() -> int:
+"""The ``snowdrift`` command line: one subcommand per job on a case directory."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from coupler.config import SnowPropertiesError
+from coupler.surfaces import SurfaceError
+
+log = logging.getLogger("snowdrift")
+
+
+class NotAvailable(RuntimeError):
+    """A subcommand whose implementation has not landed yet."""
+
+
+def cmd_new(args: argparse.Namespace) -> int:
+    from coupler.case import is_case
+    from coupler.scenes import write_scene
+
+    case_dir = Path(args.case)
+    if is_case(case_dir) and not args.force:
+        log.error("%s is already a case; use --force to overwrite its inputs", case_dir)
+        return 2
+    scene = write_scene(case_dir, args.scene)
+    log.info("wrote scene %r into %s: %s", args.scene, case_dir, scene.description)
     return 0
+
+
+def cmd_clean(args: argparse.Namespace) -> int:
+    from coupler.case import clean_case, is_case
+
+    case_dir = Path(args.case)
+    if not is_case(case_dir):
+        log.error("%s is not a Snowdrift case (no constant/snowProperties)", case_dir)
+        return 2
+    removed = clean_case(case_dir)
+    log.info("removed %d generated entries from %s", len(removed), case_dir)
+    return 0
+
+
+def not_available(issue: int) -> Callable[[argparse.Namespace], int]:
+    def run(args: argparse.Namespace) -> int:
+        raise NotAvailable(f"`snowdrift {args.command}` is not available yet (issue #{issue})")
+
+    return run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from coupler.scenes import scene_names
+
+    parser = argparse.ArgumentParser(
+        prog="snowdrift",
+        description="Wind-driven snow accumulation: OpenFOAM wind, OpenVDB snow level sets.",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("new", help="write a built-in scene as a new case directory")
+    p.add_argument("case", help="case directory to create")
+    p.add_argument("--scene", required=True, choices=scene_names(), help="built-in scene")
+    p.add_argument("--force", action="store_true", help="overwrite an existing case's inputs")
+    p.set_defaults(func=cmd_new)
+
+    p = sub.add_parser("run", help="run the snow stages of a case")
+    p.add_argument("case")
+    p.add_argument("--np", type=int, default=1, help="MPI ranks for OpenFOAM (default 1)")
+    p.add_argument("--resume", action="store_true", help="continue after the last complete stage")
+    p.add_argument("--trace", action="store_true", help="also write packages.vtp per stage")
+    p.set_defaults(func=not_available(5))
+
+    p = sub.add_parser("render", help="write PNG pictures of a case's snow and wind")
+    p.add_argument("case")
+    p.add_argument("--flakes", action="store_true", help="render the snowflake frames")
+    p.set_defaults(func=not_available(5))
+
+    p = sub.add_parser("flakes", help="animate falling snowflakes over the final snow")
+    p.add_argument("case")
+    p.add_argument("--frames", type=int, default=300)
+    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--count", type=int, default=10000)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--merged", action="store_true", help="also write one merged mesh per frame")
+    p.set_defaults(func=not_available(6))
+
+    p = sub.add_parser("bench", help="run the benchmarks in benchmarks/")
+    p.add_argument("--quick", action="store_true", help="the subset that runs in under 15 min")
+    p.add_argument("--stress", action="store_true", help="run every numerical stress test")
+    p.set_defaults(func=not_available(7))
+
+    p = sub.add_parser("clean", help="remove what runs wrote, keep the inputs")
+    p.add_argument("case")
+    p.set_defaults(func=cmd_clean)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(message)s",
+        datefmt="%H:%M:%S",
+    )
+    try:
+        return args.func(args)
+    except (SnowPropertiesError, SurfaceError, NotAvailable) as error:
+        log.error("%s", error)
+        return 2
+    except KeyboardInterrupt:
+        log.error("interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
