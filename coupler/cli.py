@@ -9,6 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from coupler.config import SnowPropertiesError
+from coupler.errors import RunError
 from coupler.surfaces import SurfaceError
 
 log = logging.getLogger("snowdrift")
@@ -43,6 +44,25 @@ def cmd_clean(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    from coupler.stages import run_case
+
+    if args.np < 1:
+        log.error("--np must be at least 1, got %d", args.np)
+        return 2
+    run_case(Path(args.case), np=args.np, resume=args.resume, trace=args.trace)
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from coupler.render import render_case
+
+    if args.flakes:
+        raise NotAvailable("`snowdrift render --flakes` is not available yet (issue #6)")
+    render_case(Path(args.case))
+    return 0
+
+
 def not_available(issue: int) -> Callable[[argparse.Namespace], int]:
     def run(args: argparse.Namespace) -> int:
         raise NotAvailable(f"`snowdrift {args.command}` is not available yet (issue #{issue})")
@@ -71,12 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--np", type=int, default=1, help="MPI ranks for OpenFOAM (default 1)")
     p.add_argument("--resume", action="store_true", help="continue after the last complete stage")
     p.add_argument("--trace", action="store_true", help="also write packages.vtp per stage")
-    p.set_defaults(func=not_available(5))
+    p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("render", help="write PNG pictures of a case's snow and wind")
     p.add_argument("case")
     p.add_argument("--flakes", action="store_true", help="render the snowflake frames")
-    p.set_defaults(func=not_available(5))
+    p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("flakes", help="animate falling snowflakes over the final snow")
     p.add_argument("case")
@@ -107,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         return args.func(args)
-    except (SnowPropertiesError, SurfaceError, NotAvailable) as error:
+    except (SnowPropertiesError, SurfaceError, NotAvailable, RunError, FileNotFoundError) as error:
         log.error("%s", error)
         return 2
     except KeyboardInterrupt:

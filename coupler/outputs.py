@@ -1,0 +1,125 @@
+"""Stage outputs under ``CASE/snow/``, every file written atomically (temporary name, then rename).
+
+A killed run therefore leaves either the old file or the new one, never half of one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyvista as pv
+
+STATS_FILE = "stats.json"
+SERIES_FILE = "snow.pvd"
+
+
+@contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """Yield a temporary sibling of ``path``; on success rename it over ``path``."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.is_dir():
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            tmp.unlink(missing_ok=True)
+
+
+def write_json(path: Path, data: Any) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=2) + "\n")
+
+
+def read_stats(snow_dir: Path) -> dict[str, Any] | None:
+    path = Path(snow_dir) / STATS_FILE
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not valid JSON ({error}); remove it to start over") from error
+
+
+def surface_mesh(points: np.ndarray, triangles: np.ndarray) -> pv.PolyData:
+    faces = np.column_stack([np.full(len(triangles), 3), triangles]).astype(np.int64)
+    return pv.PolyData(np.asarray(points, dtype=np.float32), faces.ravel())
+
+
+def column_depth_at(points: np.ndarray, raster: pv.ImageData) -> np.ndarray:
+    """Bilinear interpolation of a horizontal depth raster at the (x, y) of ``points``."""
+    depth = raster.point_data["depth"].reshape(raster.dimensions[1], raster.dimensions[0])
+    ox, oy, _ = raster.origin
+    sx, sy, _ = raster.spacing
+    fx = np.clip((points[:, 0] - ox) / sx, 0, raster.dimensions[0] - 1.000001)
+    fy = np.clip((points[:, 1] - oy) / sy, 0, raster.dimensions[1] - 1.000001)
+    i, j = fx.astype(int), fy.astype(int)
+    tx, ty = fx - i, fy - j
+    return (
+        depth[j, i] * (1 - tx) * (1 - ty)
+        + depth[j, i + 1] * tx * (1 - ty)
+        + depth[j + 1, i] * (1 - tx) * ty
+        + depth[j + 1, i + 1] * tx * ty
+    )
+
+
+def depth_image(
+    depth: np.ndarray, origin_xy: tuple[float, float], spacing: float, z: float
+) -> pv.ImageData:
+    """A one-layer ImageData with point data ``depth`` [m] from a (nx, ny) raster."""
+    nx, ny = depth.shape
+    image = pv.ImageData(dimensions=(nx, ny, 1), spacing=(spacing, spacing, 1.0))
+    image.origin = (origin_xy[0], origin_xy[1], z)
+    image.point_data["depth"] = np.asarray(depth, dtype=np.float32).ravel(order="F")
+    return image
+
+
+def wind_image(
+    velocity: np.ndarray,
+    fluid_mask: np.ndarray,
+    origin: tuple[float, float, float],
+    spacing: float,
+    k: np.ndarray | None = None,
+) -> pv.ImageData:
+    """The sampled wind as ImageData: point data ``U`` (3), ``fluid`` and optionally ``k``."""
+    nx, ny, nz, _ = velocity.shape
+    image = pv.ImageData(dimensions=(nx, ny, nz), spacing=(spacing,) * 3, origin=origin)
+    image.point_data["U"] = velocity.reshape(-1, 3, order="F")
+    image.point_data["fluid"] = fluid_mask.ravel(order="F")
+    if k is not None:
+        image.point_data["k"] = k.ravel(order="F")
+    return image
+
+
+def write_mesh(mesh: pv.DataSet, path: Path) -> None:
+    """Write a VTK XML or PLY file atomically (the suffix picks the format)."""
+    with atomic_path(path) as tmp:
+        mesh.save(tmp.with_suffix(path.suffix), binary=True)
+        tmp.with_suffix(path.suffix).replace(tmp)
+
+
+def write_series(snow_dir: Path, stages: list[int], dataset: str = "surface.vtp") -> None:
+    """``snow.pvd``: ParaView time series of the stages' surfaces, one time per stage."""
+    root = ET.Element("VTKFile", type="Collection", version="0.1")
+    collection = ET.SubElement(root, "Collection")
+    for stage in stages:
+        ET.SubElement(
+            collection,
+            "DataSet",
+            timestep=str(stage + 1),
+            part="0",
+            file=f"stage_{stage:04d}/{dataset}",
+        )
+    ET.indent(root)
+    with atomic_path(Path(snow_dir) / SERIES_FILE) as tmp:
+        ET.ElementTree(root).write(tmp, xml_declaration=True, encoding="utf-8")
