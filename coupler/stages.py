@@ -1,0 +1,447 @@
+"""The stage loop: mesh the snow surface, solve the wind when it moved, run the core, write.
+
+Usage::
+
+    from coupler.stages import run_case
+    stats = run_case(Path("mycase"), np=2, resume=False)
+
+A stage is complete once it is listed in ``snow/stats.json``; its outputs were renamed into
+place before that. ``resume=True`` reloads the last complete stage's ``snow.vdb`` and
+``wind.vti`` and continues exactly as an uninterrupted run would.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyvista as pv
+from tqdm import tqdm
+
+import snow_core
+from coupler.case import SNOW_DIR, SNOW_SURFACE, stage_dir
+from coupler.config import SnowProperties, Wind, load_properties
+from coupler.errors import RunError
+from coupler.outputs import (
+    STATS_FILE,
+    atomic_path,
+    column_depth_at,
+    depth_image,
+    read_stats,
+    surface_mesh,
+    wind_image,
+    write_json,
+    write_mesh,
+    write_series,
+)
+from coupler.surfaces import TRI_SURFACE_DIR, load_closed_surface
+
+log = logging.getLogger("snowdrift")
+
+HOURS = 3600.0
+
+
+@dataclass
+class Box:
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def union(self, other: Box) -> Box:
+        return Box(np.minimum(self.lo, other.lo), np.maximum(self.hi, other.hi))
+
+    def intersect(self, other: Box) -> Box:
+        return Box(np.maximum(self.lo, other.lo), np.minimum(self.hi, other.hi))
+
+
+@dataclass
+class SampledWind:
+    """The wind the core used in a stage: grid arrays plus where they came from."""
+
+    velocity: np.ndarray  # float32 (nx, ny, nz, 3)
+    fluid_mask: np.ndarray  # uint8 (nx, ny, nz)
+    origin: tuple[float, float, float]
+    spacing: float
+    k: np.ndarray | None = None
+    solved_at: int = 0  # stage whose CFD solve produced it
+
+
+@dataclass
+class StageTimer:
+    seconds: dict[str, float] = field(
+        default_factory=lambda: dict.fromkeys(("mesh", "cfd", "sample", "core", "write"), 0.0)
+    )
+
+    def phase(self, name: str) -> _Phase:
+        return _Phase(self, name)
+
+
+class _Phase:
+    def __init__(self, timer: StageTimer, name: str) -> None:
+        self.timer, self.name = timer, name
+
+    def __enter__(self) -> None:
+        self.start = time.perf_counter()
+
+    def __exit__(self, *exc: object) -> None:
+        self.timer.seconds[self.name] += time.perf_counter() - self.start
+
+
+def source_box(props: SnowProperties) -> Box:
+    s = props.snowfall.source
+    corners = np.array([s.origin]) + np.array([[0, 0], [1, 0], [0, 1], [1, 1]]) @ np.array(
+        [s.u, s.v]
+    )
+    return Box(corners.min(axis=0), corners.max(axis=0))
+
+
+def build_scene(case_dir: Path, props: SnowProperties) -> snow_core.Scene:
+    """Solid and snow level sets for every object (snow starts equal to the solid)."""
+    scene = snow_core.Scene(
+        voxel_size=props.level_set.voxel_size, half_width=props.level_set.half_width
+    )
+    for name, obj in props.objects.items():
+        points, triangles = load_closed_surface(Path(case_dir) / TRI_SURFACE_DIR / obj.surface)
+        scene.add_object(name, points, triangles, obj.smoothness)
+    return scene
+
+
+def stage_params(props: SnowProperties, stage: int, domain: Box) -> snow_core.StageParams:
+    params = snow_core.StageParams()
+    params.temperature = props.temperature
+    params.gravity = props.gravity
+    params.air_density = props.air_density
+    params.seed = props.seed
+    params.stage = stage
+    params.volume = props.snowfall.volume / props.snowfall.stages
+    source = props.snowfall.source
+    params.source_origin, params.source_u, params.source_v = source.origin, source.u, source.v
+    p = props.packages
+    params.package_radius = p.radius
+    params.min_slide_radius = p.min_slide_radius
+    params.slide_split = p.slide_split
+    params.update_every = p.update_every
+    params.slide_acceleration = p.slide_acceleration
+    params.turbulent_dispersion = props.wind.turbulent_dispersion
+    params.domain_min, params.domain_max = tuple(domain.lo), tuple(domain.hi)
+    return params
+
+
+def core_wind(wind: Wind, sampled: SampledWind | None) -> snow_core.Wind:
+    common = dict(
+        speed=wind.speed if wind.solver != "none" else 0.0,
+        direction=wind.direction,
+        roughness=wind.roughness,
+        reference_height=wind.reference_height,
+    )
+    if sampled is None:
+        return snow_core.Wind(**common)
+    return snow_core.Wind(
+        **common,
+        velocity=sampled.velocity,
+        origin=sampled.origin,
+        spacing=sampled.spacing,
+        fluid_mask=sampled.fluid_mask,
+        k=sampled.k,
+    )
+
+
+def read_wind_vti(path: Path, solved_at: int) -> SampledWind:
+    image = pv.read(path)
+    nx, ny, nz = image.dimensions
+    velocity = np.asarray(image.point_data["U"], dtype=np.float32).reshape(nx, ny, nz, 3, order="F")
+    mask = np.asarray(image.point_data["fluid"], dtype=np.uint8).reshape(nx, ny, nz, order="F")
+    k = None
+    if "k" in image.point_data:
+        k = np.asarray(image.point_data["k"], dtype=np.float32).reshape(nx, ny, nz, order="F")
+    return SampledWind(velocity, mask, tuple(image.origin), float(image.spacing[0]), k, solved_at)
+
+
+class StageLoop:
+    """One run of a case: owns the scene, the wind case and the stats."""
+
+    def __init__(
+        self, case_dir: Path, np_ranks: int = 1, trace: bool = False, show_progress: bool = True
+    ) -> None:
+        self.case_dir = Path(case_dir)
+        self.props = load_properties(self.case_dir)
+        self.np_ranks = np_ranks
+        self.trace = trace
+        self.show_progress = show_progress
+        self.snow_dir = self.case_dir / SNOW_DIR
+        self.scene = build_scene(self.case_dir, self.props)
+        self.initial_snow_volume = 0.0
+        self.wind_case = None
+        self.last_wind: SampledWind | None = None
+        self.last_solve_points: np.ndarray | None = None
+        self.last_solve_wind: Wind | None = None
+        self.stats: dict[str, Any] = {"case": self.case_dir.name, "stages": []}
+        lo, hi = (np.asarray(b, dtype=float) for b in self.scene.bounds())
+        self.scene_box = Box(lo, hi)
+        reach = self.scene_box.union(source_box(self.props))
+        # Packages beyond the scene's footprint or below its bottom can land on nothing.
+        self.domain = Box(
+            np.array([self.scene_box.lo[0], self.scene_box.lo[1], self.scene_box.lo[2]]),
+            np.array([self.scene_box.hi[0], self.scene_box.hi[1], reach.hi[2] + 5.0]),
+        )
+        if any(w.enabled for w in self._stage_winds()):
+            from coupler.wind_case import WindCase
+
+            self.wind_case = WindCase(self.case_dir, self.props.wind, np=np_ranks)
+            self.wind_case.prepare(tuple(lo), tuple(hi))
+
+    def _stage_winds(self) -> list[Wind]:
+        return [self.props.wind_for_stage(k) for k in range(self.props.snowfall.stages)]
+
+    # --- resume -------------------------------------------------------------------------
+
+    def start_stage(self, resume: bool) -> int:
+        stats = read_stats(self.snow_dir)
+        done = len(stats["stages"]) if stats else 0
+        if done and not resume:
+            raise RunError(
+                f"{self.snow_dir / STATS_FILE} already lists {done} complete stage(s). "
+                f"Continue with `snowdrift run {self.case_dir} --resume`, or start over after "
+                f"`snowdrift clean {self.case_dir}`"
+            )
+        self._discard_incomplete(done)
+        if done:
+            self.stats = stats
+            last = done - 1
+            self.scene.load(str(stage_dir(self.case_dir, last) / "snow.vdb"))
+            solved_at = stats["stages"][last]["windStage"]
+            wind_file = stage_dir(self.case_dir, last) / "wind.vti"
+            if wind_file.is_file():
+                self.last_wind = read_wind_vti(wind_file, solved_at)
+                self.last_solve_wind = self.props.wind_for_stage(solved_at)
+                self.last_solve_points = self._surface_before(solved_at)
+            log.info("resuming after stage %d of %d", last, self.props.snowfall.stages)
+        return done
+
+    def _surface_before(self, stage: int) -> np.ndarray:
+        """Surface points the CFD saw at ``stage``: the snow after stage - 1 (or the solids)."""
+        scene = build_scene(self.case_dir, self.props)
+        if stage > 0:
+            scene.load(str(stage_dir(self.case_dir, stage - 1) / "snow.vdb"))
+        points, _ = scene.mesh_surface(self._cfd_voxel())
+        return points
+
+    def _discard_incomplete(self, done: int) -> None:
+        """Remove what a killed run left beyond its last complete stage."""
+        if self.snow_dir.is_dir():
+            for entry in self.snow_dir.iterdir():
+                if entry.name.startswith("."):
+                    shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+                elif entry.name.startswith("stage_") and int(entry.name[6:]) >= done:
+                    shutil.rmtree(entry)
+        if self.wind_case is not None:
+            self.wind_case.discard_after(done)
+
+    # --- one stage ----------------------------------------------------------------------
+
+    def _cfd_voxel(self) -> float:
+        # snappyHexMesh needs the surface at CFD scale, not at level-set scale.
+        return max(self.props.level_set.voxel_size, self.props.wind.surface_cell_size / 2)
+
+    def _sample_grid(self) -> tuple[tuple[float, float, float], float, tuple[int, int, int]]:
+        """The region packages can reach, clipped to the CFD box, at ``wind.sampleSpacing``."""
+        spacing = self.props.wind.sample_spacing
+        region = self.domain
+        if self.wind_case is not None:
+            region = region.intersect(
+                Box(np.asarray(self.wind_case.domain_min), np.asarray(self.wind_case.domain_max))
+            )
+        shape = tuple(int(n) for n in np.ceil((region.hi - region.lo) / spacing).astype(int) + 1)
+        return tuple(float(x) for x in region.lo), spacing, shape
+
+    def _wind_for(
+        self, stage: int, timer: StageTimer, points: np.ndarray
+    ) -> tuple[SampledWind | None, dict]:
+        wind = self.props.wind_for_stage(stage)
+        info: dict[str, Any] = {"remeshed": False, "reason": "no wind", "surfaceMoved": 0.0}
+        if not wind.enabled:
+            return None, info
+        from coupler.wind_case import surface_moved
+
+        if self.last_wind is None or self.last_solve_points is None:
+            reason = "first solve"
+        elif wind != self.last_solve_wind:
+            reason = "wind changed"
+        else:
+            moved = surface_moved(self.last_solve_points, points)
+            info["surfaceMoved"] = moved
+            limit = wind.remesh_tolerance * wind.surface_cell_size
+            reason = f"surface moved {moved:.3g} m > {limit:.3g} m" if moved > limit else ""
+            if not reason:
+                info["reason"] = f"surface moved {moved:.3g} m ≤ {limit:.3g} m: wind reused"
+                return self.last_wind, info
+        if wind != self.props.wind:
+            self.wind_case.set_wind(wind)
+        with timer.phase("cfd"):
+            solve = self.wind_case.solve(self.case_dir / SNOW_SURFACE, stage)
+        timer.seconds["mesh"] += solve.seconds_mesh
+        timer.seconds["cfd"] -= solve.seconds_mesh
+        with timer.phase("sample"):
+            origin, spacing, shape = self._sample_grid()
+            s = self.wind_case.sample(stage, origin, spacing, shape)
+        self.last_wind = SampledWind(s.velocity, s.fluid_mask, origin, spacing, s.k, stage)
+        self.last_solve_points = points
+        self.last_solve_wind = wind
+        info.update(remeshed=True, reason=reason, cells=solve.cells, iterations=solve.iterations)
+        return self.last_wind, info
+
+    def run_stage(self, stage: int, bar: tqdm | None) -> dict[str, Any]:
+        timer = StageTimer()
+        before = self.scene.snow_volume()
+        with timer.phase("mesh"):
+            points, triangles = self.scene.mesh_surface(self._cfd_voxel())
+            if self.wind_case is not None:
+                path = self.case_dir / SNOW_SURFACE
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write_mesh(surface_mesh(points, triangles), path)
+        sampled, wind_info = self._wind_for(stage, timer, points)
+        wind = self.props.wind_for_stage(stage)
+
+        def progress(p: dict[str, Any]) -> None:
+            if bar is not None:
+                bar.set_postfix(
+                    stage=stage,
+                    **{k: p[k] for k in ("packages", "collisions", "updates") if k in p},
+                )
+
+        with timer.phase("core"):
+            core = self.scene.run_stage(
+                core_wind(wind, sampled),
+                stage_params(self.props, stage, self.domain),
+                progress=progress,
+                trace=self.trace,
+            )
+        with timer.phase("write"):
+            self._write_stage(stage, sampled)
+        entry = self._stage_entry(stage, core, wind_info, timer, before)
+        self.stats["stages"].append(entry)
+        write_json(self.snow_dir / STATS_FILE, self.stats)
+        write_series(self.snow_dir, [s["stage"] for s in self.stats["stages"]])
+        return entry
+
+    def _stage_entry(
+        self, stage: int, core: dict, wind_info: dict, timer: StageTimer, before: float
+    ) -> dict:
+        volume = {
+            "emitted": core["emitted"],
+            "eroded": core.get("eroded", 0.0),
+            "deposited": core["deposited"],
+            "levelSet": self.scene.snow_volume() - before,
+            "inFlight": core["in_flight"],
+            "sliding": core["sliding"],
+            "left": core["left"],
+            "discarded": core["discarded"],
+        }
+        return {
+            "stage": stage,
+            "volume": volume,
+            "maxSlopeDeg": core["max_slope_deg"],
+            "thetaAORDeg": core["theta_aor_deg"],
+            "packages": core["packages"],
+            "collisions": core["collisions"],
+            "updates": core["updates"],
+            "remeshed": wind_info["remeshed"],
+            "windReason": wind_info["reason"],
+            "windStage": self.last_wind.solved_at if self.last_wind is not None else stage,
+            "cells": wind_info.get("cells", 0),
+            "voxels": core["voxels"],
+            "seconds": {k: round(v, 3) for k, v in timer.seconds.items()},
+        }
+
+    def _write_stage(self, stage: int, sampled: SampledWind | None) -> None:
+        final = stage_dir(self.case_dir, stage)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(final) as tmp:
+            tmp.mkdir()
+            self.scene.save(str(tmp / "snow.vdb"))
+            raster = self._depth_raster()
+            write_mesh(raster, tmp / "depth.vti")
+            points, triangles = self.scene.mesh_snow()
+            surface = surface_mesh(points, triangles)
+            if surface.n_points:
+                surface.point_data["depth"] = column_depth_at(np.asarray(points), raster).astype(
+                    np.float32
+                )
+            write_mesh(surface, tmp / "surface.vtp")
+            write_mesh(surface, tmp / "surface.ply")
+            if sampled is not None:
+                write_mesh(
+                    wind_image(
+                        sampled.velocity,
+                        sampled.fluid_mask,
+                        sampled.origin,
+                        sampled.spacing,
+                        sampled.k,
+                    ),
+                    tmp / "wind.vti",
+                )
+            if self.trace:
+                write_mesh(self._trace_mesh(), tmp / "packages.vtp")
+
+    def _depth_raster(self) -> pv.ImageData:
+        voxel = self.props.level_set.voxel_size
+        lo, hi = self.scene_box.lo, self.scene_box.hi
+        spacing = max(voxel, float(max(hi[:2] - lo[:2])) / 1000.0)
+        nx, ny = (int(n) for n in np.floor((hi[:2] - lo[:2]) / spacing) + 1)
+        depth = self.scene.depth_raster((float(lo[0]), float(lo[1])), spacing, nx, ny)
+        return depth_image(np.asarray(depth), (float(lo[0]), float(lo[1])), spacing, float(hi[2]))
+
+    def _trace_mesh(self) -> pv.PolyData:
+        trace = self.scene.last_trace()
+        deposits = np.asarray(trace.get("deposits", np.zeros((0, 3))), dtype=np.float32).reshape(
+            -1, 3
+        )
+        cloud = pv.PolyData(deposits)
+        cloud.point_data["kind"] = np.zeros(len(deposits), dtype=np.uint8)
+        return cloud
+
+    def run(
+        self, resume: bool = False, on_stage: Callable[[dict], None] | None = None
+    ) -> dict[str, Any]:
+        first = self.start_stage(resume)
+        stages = self.props.snowfall.stages
+        with tqdm(
+            total=stages, initial=first, desc="stages", unit="stage", disable=not self.show_progress
+        ) as bar:
+            for stage in range(first, stages):
+                entry = self.run_stage(stage, bar)
+                bar.update(1)
+                log.info(summary_line(entry))
+                if on_stage is not None:
+                    on_stage(entry)
+        return self.stats
+
+
+def summary_line(entry: dict[str, Any]) -> str:
+    v = entry["volume"]
+    s = entry["seconds"]
+    wind = "remeshed" if entry["remeshed"] else entry["windReason"]
+    return (
+        f"stage {entry['stage']}: emitted {v['emitted']:.4g} m³, deposited {v['deposited']:.4g}, "
+        f"left {v['left']:.4g}, discarded {v['discarded']:.3g}; "
+        f"max slope {entry['maxSlopeDeg']:.1f}° "
+        f"(bound {90 - entry['thetaAORDeg']:.1f}°); {entry['packages']} packages, "
+        f"{entry['updates']} updates; wind: {wind}; "
+        + " ".join(f"{k} {t:.1f}s" for k, t in s.items())
+    )
+
+
+def run_case(
+    case_dir: Path,
+    np: int = 1,
+    resume: bool = False,
+    trace: bool = False,
+    show_progress: bool = True,
+) -> dict[str, Any]:
+    """Run every remaining stage of a case; returns the stats written to ``snow/stats.json``."""
+    return StageLoop(case_dir, np, trace, show_progress).run(resume)
