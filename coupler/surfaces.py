@@ -5,6 +5,7 @@ A level set needs a closed, manifold surface: every edge shared by exactly two t
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +27,9 @@ def load_closed_surface(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if not path.is_file():
         raise SurfaceError(f"{path}: no such surface file. Put it in {TRI_SURFACE_DIR}/")
     try:
-        mesh = pv.read(path)
+        with warnings.catch_warnings(), pv.vtk_verbosity("off"):
+            warnings.simplefilter("error")  # pyvista reports VTK reader failures as warnings
+            mesh = pv.read(path)
     except Exception as error:
         raise SurfaceError(f"{path}: cannot read it as a surface mesh ({error})") from error
     if not isinstance(mesh, pv.PolyData) or mesh.n_cells == 0:
