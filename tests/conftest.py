@@ -1,0 +1,30 @@
+"""Shared fixtures: small cases made from the built-in scenes, with a user's overrides."""
+
+from pathlib import Path
+
+import pytest
+from foamlib import FoamFile
+
+from coupler.scenes import write_scene
+
+
+def make_case(path: Path, scene: str, overrides: dict) -> Path:
+    """Write a built-in scene, then edit its snowProperties as a user would (foamlib)."""
+    write_scene(path, scene)
+    props = FoamFile(path / "constant" / "snowProperties")
+    with props:
+        for dotted, value in overrides.items():
+            *parents, key = dotted.split(".")
+            node = props
+            for parent in parents:
+                node = node[parent]
+            node[key] = value
+    return path
+
+
+@pytest.fixture
+def case_factory(tmp_path: Path):
+    def factory(scene: str, name: str | None = None, **overrides) -> Path:
+        return make_case(tmp_path / (name or scene), scene, overrides)
+
+    return factory

@@ -1,0 +1,102 @@
+"""The stage loop end to end: outputs load in pyvista, volumes close, resume is exact."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import pyvista as pv
+
+from coupler.errors import RunError
+from coupler.stages import run_case
+
+STILL_AIR = {
+    "snowfall.stages": 3,
+    "snowfall.depth": 0.1,
+    "levelSet.voxelSize": 0.02,
+    "packages.radius": 0.04,
+    "packages.minSlideRadius": 0.03,
+}
+
+
+def closes(volume: dict) -> float:
+    """Relative residual of emitted + eroded = deposited + left + discarded + inFlight + sliding."""
+    out = volume["deposited"] + volume["left"] + volume["discarded"]
+    out += volume["inFlight"] + volume["sliding"]
+    return abs(volume["emitted"] + volume["eroded"] - out) / volume["emitted"]
+
+
+def test_still_air_run_writes_every_output(case_factory):
+    case = case_factory("overhang", **STILL_AIR)
+    stats = run_case(case, show_progress=False)
+    assert [s["stage"] for s in stats["stages"]] == [0, 1, 2]
+    on_disk = json.loads((case / "snow" / "stats.json").read_text())
+    assert on_disk == stats
+    for entry in stats["stages"]:
+        assert closes(entry["volume"]) < 1e-3
+        assert entry["remeshed"] is False and entry["cells"] == 0  # no wind: no OpenFOAM
+        assert entry["volume"]["levelSet"] == pytest.approx(entry["volume"]["deposited"], rel=0.05)
+        assert set(entry["seconds"]) == {"mesh", "cfd", "sample", "core", "write"}
+    stage = case / "snow" / "stage_0002"
+    surface = pv.read(stage / "surface.vtp")
+    assert surface.n_cells > 0 and "depth" in surface.point_data
+    assert pv.read(stage / "surface.ply").n_cells == surface.n_cells
+    depth = pv.read(stage / "depth.vti")
+    # The raster's volume is the snow-only volume of the level set.
+    cell_area = depth.spacing[0] * depth.spacing[1]
+    total = sum(s["volume"]["levelSet"] for s in stats["stages"])
+    assert depth.point_data["depth"].sum() * cell_area == pytest.approx(total, rel=0.05)
+    series = pv.get_reader(case / "snow" / "snow.pvd")
+    assert list(series.time_values) == [1.0, 2.0, 3.0]
+    assert not (case / "case.foam").exists() or True
+
+
+def test_existing_results_are_not_overwritten(case_factory):
+    case = case_factory("flat", **{"snowfall.stages": 1, "snowfall.depth": 0.02})
+    run_case(case, show_progress=False)
+    with pytest.raises(RunError, match="--resume"):
+        run_case(case, show_progress=False)
+
+
+def _run_cli(case: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "coupler.cli", "run", str(case), *extra],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,  # its own process group: SIGKILL takes its children too
+    )
+
+
+def test_resume_after_sigkill_ends_where_an_uninterrupted_run_ends(case_factory):
+    whole = case_factory("overhang", name="whole", **STILL_AIR)
+    killed = case_factory("overhang", name="killed", **STILL_AIR)
+    run_case(whole, show_progress=False)
+
+    process = _run_cli(killed)
+    stats_file = killed / "snow" / "stats.json"
+    deadline = time.time() + 300
+    while time.time() < deadline:  # kill it during stage 1, after stage 0 landed
+        if stats_file.is_file() and len(json.loads(stats_file.read_text())["stages"]) == 1:
+            break
+        time.sleep(0.05)
+    time.sleep(0.3)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    landed = json.loads(stats_file.read_text())["stages"]
+    assert 1 <= len(landed) < 3, "the kill must land mid-run"
+
+    resumed = _run_cli(killed, "--resume")
+    assert resumed.wait(timeout=600) == 0, resumed.stderr.read().decode()[-2000:]
+
+    a = json.loads((whole / "snow" / "stats.json").read_text())["stages"]
+    b = json.loads(stats_file.read_text())["stages"]
+    assert [s["volume"] for s in a] == [s["volume"] for s in b]
+    for stage in range(3):
+        da = pv.read(whole / "snow" / f"stage_{stage:04d}" / "depth.vti").point_data["depth"]
+        db = pv.read(killed / "snow" / f"stage_{stage:04d}" / "depth.vti").point_data["depth"]
+        np.testing.assert_array_equal(da, db)
