@@ -53,7 +53,6 @@ def test_still_air_run_writes_every_output(case_factory):
     assert depth.point_data["depth"].sum() * cell_area == pytest.approx(total, rel=0.05)
     series = pv.get_reader(case / "snow" / "snow.pvd")
     assert list(series.time_values) == [1.0, 2.0, 3.0]
-    assert not (case / "case.foam").exists() or True
 
 
 def test_existing_results_are_not_overwritten(case_factory):
