@@ -63,6 +63,12 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from coupler.bench import run_benchmarks
+
+    return 1 if run_benchmarks(quick=args.quick, stress=args.stress, only=args.only) else 0
+
+
 def not_available(issue: int) -> Callable[[argparse.Namespace], int]:
     def run(args: argparse.Namespace) -> int:
         raise NotAvailable(f"`snowdrift {args.command}` is not available yet (issue #{issue})")
@@ -109,8 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="run the benchmarks in benchmarks/")
     p.add_argument("--quick", action="store_true", help="the subset that runs in under 15 min")
-    p.add_argument("--stress", action="store_true", help="run every numerical stress test")
-    p.set_defaults(func=not_available(7))
+    p.add_argument("--stress", action="store_true", help="also run every numerical stress test")
+    p.add_argument("--only", help="run only benchmarks whose name contains this")
+    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("clean", help="remove what runs wrote, keep the inputs")
     p.add_argument("case")

@@ -65,4 +65,3 @@ def test_cli_new_refuses_to_overwrite(tmp_path: Path):
 
 def test_cli_commands_not_yet_available_fail(tmp_path: Path):
     assert main(["flakes", str(tmp_path)]) == 2
-    assert main(["bench", "--quick"]) == 2
