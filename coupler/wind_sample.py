@@ -1,0 +1,234 @@
+"""Sample an OpenFOAM wind onto a Cartesian grid for snow_core, and write it as ``wind.vti``.
+
+The solver's U and k live at cell centroids. They are first carried to the mesh points by a
+weighted least-squares *linear* fit per point over the centroids of the cells around it and
+the centres of the boundary faces on it (with their boundary values: U = 0 on the walls).
+A linear fit reproduces any linear field exactly, on any mesh: VTK's
+``cell_data_to_point_data`` (a plain average of the surrounding cells) does so only at
+interior points of a uniform grid, and is off by half a cell's gradient on every boundary
+and refinement interface. The point values are then interpolated to the grid nodes by the
+cells' own shape functions (``ImageData.sample`` with the fast ``cell_tree`` locator):
+trilinear on hexahedra, mean-value coordinates on snappy's polyhedra, which are linear-exact
+too. So a linear field comes through to round-off, and smooth fields to second order.
+
+Usage::
+
+    from coupler.wind_sample import sample_wind, write_wind_vti
+
+    wind = sample_wind(Path("mycase"), "1", origin=(-5, -5, 0), spacing=0.1, shape=(100, 100, 30))
+    wind.velocity.shape   # (100, 100, 30, 3) float32; zero where fluid_mask == 0
+    write_wind_vti(wind, Path("mycase/snow/stage_0000/wind.vti"))
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+
+FOAM_MARKER = "case.foam"
+
+
+@dataclass
+class SampledWind:
+    """Wind on the grid nodes ``origin + spacing * (i, j, k)``; arrays indexed [i, j, k]."""
+
+    velocity: np.ndarray  # float32 (nx, ny, nz, 3) [m/s]; 0 outside the fluid
+    k: np.ndarray  # float32 (nx, ny, nz) turbulent kinetic energy [m²/s²]; 0 outside
+    fluid_mask: np.ndarray  # uint8 (nx, ny, nz): 1 inside the CFD mesh, 0 in solids / outside
+    origin: tuple[float, float, float]
+    spacing: tuple[float, float, float]
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        nx, ny, nz = self.fluid_mask.shape
+        return (nx, ny, nz)
+
+
+def read_foam_time(case_dir: Path, time: str) -> pv.MultiBlock:
+    """Internal mesh and patches of one time of ``case_dir/case.foam`` with U, k and C."""
+    marker = Path(case_dir) / FOAM_MARKER
+    marker.touch()
+    reader = pv.POpenFOAMReader(str(marker))
+    reader.reader.SetUse64BitFloats(True)  # keep the mesh in double precision
+    if float(time) not in [float(t) for t in reader.time_values]:
+        raise FileNotFoundError(f"{case_dir}: no time {time} (have {reader.time_values})")
+    reader.set_active_time_value(float(time))
+    reader.cell_to_point_creation = False  # we interpolate ourselves, see module docstring
+    reader.disable_all_cell_arrays()
+    for name in ("U", "k", "C"):
+        if name not in reader.cell_array_names:
+            raise FileNotFoundError(f"{case_dir}/{time}: no field {name}")
+        reader.enable_cell_array(name)
+    reader.disable_all_patch_arrays()
+    for name in reader.patch_array_names:
+        if name == "internalMesh" or name.startswith("patch/"):
+            reader.enable_patch_array(name)
+    return reader.read()
+
+
+def _point_ids(points: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """Index into ``points`` of each row of ``query`` (same coordinates, bit for bit)."""
+    both = np.ascontiguousarray(np.concatenate([points, query]), dtype=np.float64)
+    keys = both.view(np.dtype((np.void, 24))).ravel()
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    ids = first[inverse.ravel()[len(points) :]]
+    if np.any(ids >= len(points)):
+        raise ValueError("a boundary point is not a point of the internal mesh")
+    return ids
+
+
+def cell_to_point_linear(data: pv.MultiBlock, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Point values of cell fields ``names`` by a least-squares linear fit per mesh point.
+
+    Samples are the centroids (field ``C``) of the cells sharing the point and the centres
+    of the boundary faces sharing it, weighted by 1/distance. Exact for linear fields. A
+    point whose samples do not span 3D (cannot happen on a valid mesh, guarded anyway) gets
+    the weighted mean.
+    """
+    mesh = data["internalMesh"]
+    points = np.asarray(mesh.points, dtype=np.float64)
+    counts = np.diff(mesh.cell_offsets)
+    pid = [np.asarray(mesh.cell_connectivity, dtype=np.int64)]
+    centre = [np.repeat(np.asarray(mesh.cell_data["C"], dtype=np.float64), counts, axis=0)]
+    values = {n: [np.repeat(_as2d(mesh.cell_data[n]), counts, axis=0)] for n in names}
+    boundary = data["boundary"]
+    for patch_name in boundary.keys():
+        patch = boundary[patch_name]
+        if patch is None or patch.n_cells == 0:
+            continue
+        ids = _point_ids(points, np.asarray(patch.points, dtype=np.float64))
+        conn = ids[np.asarray(patch.face_connectivity, dtype=np.int64)]
+        n_per_face = np.diff(patch.face_offsets)
+        pid.append(conn)
+        centre.append(np.repeat(np.asarray(patch.cell_data["C"], dtype=np.float64), n_per_face, 0))
+        for n in names:
+            values[n].append(np.repeat(_as2d(patch.cell_data[n]), n_per_face, axis=0))
+    pid_all = np.concatenate(pid)
+    d = np.concatenate(centre) - points[pid_all]
+    dist = np.linalg.norm(d, axis=1)
+    n_pts = len(points)
+    # Scale offsets by each point's mean sample distance: keeps the 4x4 systems well
+    # conditioned whatever the cell size.
+    scale = np.bincount(pid_all, dist, n_pts) / np.maximum(np.bincount(pid_all, None, n_pts), 1)
+    scale = np.where(scale > 0, scale, 1.0)
+    ds = d / scale[pid_all, None]
+    w = 1.0 / np.maximum(dist / scale[pid_all], 1e-12)
+    basis = np.column_stack([np.ones(len(pid_all)), ds])  # (m, 4)
+    normal = np.empty((n_pts, 4, 4))
+    for a in range(4):
+        for b in range(a, 4):
+            normal[:, a, b] = normal[:, b, a] = np.bincount(
+                pid_all, w * basis[:, a] * basis[:, b], n_pts
+            )
+    columns = np.concatenate([np.concatenate(values[n]) for n in names], axis=1)  # (m, c)
+    rhs = np.empty((n_pts, 4, columns.shape[1]))
+    for a in range(4):
+        for c in range(columns.shape[1]):
+            rhs[:, a, c] = np.bincount(pid_all, w * basis[:, a] * columns[:, c], n_pts)
+    u, s, vt = np.linalg.svd(normal)
+    good = s[:, -1] > 1e-9 * s[:, 0]
+    inv_s = np.where(good[:, None], 1.0 / np.where(s > 0, s, 1.0), 0.0)
+    solution = np.einsum("pji,pj,pkj,pkc->pic", vt, inv_s, u, rhs)
+    fitted = solution[:, 0, :]
+    mean = rhs[:, 0, :] / np.where(normal[:, 0, 0] > 0, normal[:, 0, 0], 1.0)[:, None]
+    fitted[~good] = mean[~good]
+    out: dict[str, np.ndarray] = {}
+    start = 0
+    for n in names:
+        width = values[n][0].shape[1]
+        block = fitted[:, start : start + width]
+        out[n] = block[:, 0] if width == 1 else block
+        start += width
+    return out
+
+
+def _as2d(array: np.ndarray) -> np.ndarray:
+    a = np.asarray(array, dtype=np.float64)
+    return a.reshape(len(a), -1)
+
+
+def sample_wind(
+    case_dir: Path,
+    time: str,
+    origin: tuple[float, float, float],
+    spacing: float | tuple[float, float, float],
+    shape: tuple[int, int, int],
+) -> SampledWind:
+    """U and k of time ``time`` of the OpenFOAM case ``case_dir`` on a Cartesian grid.
+
+    Grid nodes are ``origin + spacing * (i, j, k)`` for ``0 <= i < shape[0]`` etc. Nodes
+    outside the mesh (inside solids or outside the CFD box) get ``fluid_mask`` 0 and zero
+    velocity and k (VTK's ``vtkValidPointMask``).
+    """
+    spacing3 = (spacing,) * 3 if np.isscalar(spacing) else tuple(spacing)  # type: ignore[arg-type]
+    spacing3 = tuple(float(s) for s in spacing3)
+    origin3 = tuple(float(o) for o in origin)
+    shape3 = tuple(int(n) for n in shape)
+    data = read_foam_time(case_dir, time)
+    mesh = data["internalMesh"]
+    point_values = cell_to_point_linear(data, ("U", "k"))
+    probe_mesh = mesh.copy(deep=False)
+    probe_mesh.clear_data()
+    probe_mesh.point_data["U"] = point_values["U"]
+    probe_mesh.point_data["k"] = point_values["k"]
+    grid = pv.ImageData(dimensions=shape3, spacing=spacing3, origin=origin3)
+    sampled = grid.sample(probe_mesh, locator="cell_tree", pass_cell_data=False)
+    mask = np.asarray(sampled.point_data["vtkValidPointMask"]).astype(bool)
+    velocity = np.asarray(sampled.point_data["U"], dtype=np.float64)
+    k = np.asarray(sampled.point_data["k"], dtype=np.float64)
+    velocity[~mask] = 0.0
+    k[~mask] = 0.0
+    return SampledWind(
+        velocity=_ijk(velocity, shape3, np.float32),  # type: ignore[arg-type]
+        k=_ijk(k, shape3, np.float32),  # type: ignore[arg-type]
+        fluid_mask=_ijk(mask, shape3, np.uint8),  # type: ignore[arg-type]
+        origin=origin3,  # type: ignore[arg-type]
+        spacing=spacing3,  # type: ignore[arg-type]
+    )
+
+
+def to_image(sampled: SampledWind) -> pv.ImageData:
+    """The sampled wind as VTK ImageData with point arrays U, k and fluid_mask."""
+    grid = pv.ImageData(dimensions=sampled.shape, spacing=sampled.spacing, origin=sampled.origin)
+    # [i, j, k] -> VTK's x-fastest order.
+    grid.point_data["U"] = sampled.velocity.transpose(2, 1, 0, 3).reshape(-1, 3)
+    grid.point_data["k"] = sampled.k.transpose(2, 1, 0).reshape(-1)
+    grid.point_data["fluid_mask"] = sampled.fluid_mask.transpose(2, 1, 0).reshape(-1)
+    return grid
+
+
+def write_wind_vti(sampled: SampledWind, path: Path) -> None:
+    """Write ``sampled`` as ``path`` (.vti): to a temporary name first, then rename, so a
+    killed run never leaves half a file. Usage: ``write_wind_vti(wind, stage / "wind.vti")``.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    to_image(sampled).save(tmp)
+    os.replace(tmp, path)
+
+
+def _ijk(array: np.ndarray, shape: tuple[int, int, int], dtype: type) -> np.ndarray:
+    """VTK point order (x fastest) -> C-contiguous [i, j, k, ...] of ``dtype``."""
+    nx, ny, nz = shape
+    a = np.asarray(array).reshape(nz, ny, nx, -1).transpose(2, 1, 0, 3)
+    if a.shape[3] == 1:
+        a = a[..., 0]
+    return np.ascontiguousarray(a, dtype=dtype)
+
+
+def read_wind_vti(path: Path) -> SampledWind:
+    """Read back a file written by :func:`write_wind_vti`."""
+    grid = pv.read(path)
+    shape = tuple(int(n) for n in grid.dimensions)
+    return SampledWind(
+        velocity=_ijk(grid.point_data["U"], shape, np.float32),  # type: ignore[arg-type]
+        k=_ijk(grid.point_data["k"], shape, np.float32),  # type: ignore[arg-type]
+        fluid_mask=_ijk(grid.point_data["fluid_mask"], shape, np.uint8),  # type: ignore[arg-type]
+        origin=tuple(float(v) for v in grid.origin),  # type: ignore[arg-type]
+        spacing=tuple(float(v) for v in grid.spacing),  # type: ignore[arg-type]
+    )
