@@ -164,7 +164,11 @@ def run_app(
         raise FoamError(step, case, fatal, log)
     # Every log names sigFpe in its header; only a trapped exception prints the handler.
     if "sigFpe::sigHandler" in text:
-        raise FoamError(step, case, "floating point exception (the run diverged)", log)
+        reason = "floating point exception (the run diverged)"
+        courant = [line for line in text.splitlines() if line.startswith("Courant Number")]
+        if courant:
+            reason += f"; last {courant[-1].strip()} (is deltaT too large?)"
+        raise FoamError(step, case, reason, log)
     if code != 0:
         raise FoamError(step, case, f"{app} exited with code {code}", log)
     return log

@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import pyvista as pv
-from foamlib import FoamFile
+from foamlib import FoamFieldFile, FoamFile
 
 import coupler
 from coupler.foam_run import (
@@ -155,9 +155,10 @@ def horizontal_direction(direction: tuple[float, float, float]) -> np.ndarray:
 class WindCase:
     """Driver of the OpenFOAM wind at the root of a Snowdrift case.
 
-    ``np > 1`` decomposes (hierarchical) and runs snappyHexMesh and the solver under MPI.
-    ``location_in_mesh``, ``delta_t`` (pisoFoam) and ``padding`` may be set before
-    :meth:`prepare` / :meth:`solve` to override the automatic choices.
+    ``np > 1`` decomposes (hierarchical) and runs the solver under MPI, and snappyHexMesh too
+    when ``parallel_mesh`` is set (off by default, see ``__init__``). ``location_in_mesh``,
+    ``delta_t`` (pisoFoam) and ``padding`` may be set before :meth:`prepare` /
+    :meth:`solve` to override the automatic choices.
     """
 
     def __init__(self, case_dir: Path, wind: WindLike, np: int = 1) -> None:
@@ -174,6 +175,11 @@ class WindCase:
         self.padding = Padding()
         self.location_in_mesh: tuple[float, float, float] | None = None
         self.delta_t: float | None = None
+        # v1912's snappyHexMesh -parallel keeps growing the refinement buffer around curved
+        # surfaces in the shell-refinement loop (measured: 5454 cells serial, 10641 on two
+        # ranks for the same dictionary), so by default the mesh is made serially, which keeps
+        # it independent of np; the solver still runs on np ranks.
+        self.parallel_mesh = False
         self.ground_level = 0.0
         self.domain_min: tuple[float, float, float] | None = None
         self.domain_max: tuple[float, float, float] | None = None
@@ -365,7 +371,7 @@ class WindCase:
         t0 = time.perf_counter()
         self._make_work_case(work, surface_stl, location)
         run_app(work, "surfaceFeatureExtract")
-        if self.np > 1:
+        if self.np > 1 and self.parallel_mesh:
             run_app(work, "decomposePar", ["-force"], log_name="log.decomposePar.mesh")
             run_app(work, "snappyHexMesh", ["-overwrite"], np=self.np)
             run_app(work, "reconstructParMesh", ["-constant", "-mergeTol", "1e-6"])
@@ -388,6 +394,8 @@ class WindCase:
                 "mapFields",
                 [str(self.case_dir.resolve()), "-sourceTime", previous, "-consistent"],
             )
+        else:
+            self._initialise_log_law(work)
         solver = self.wind.solver
         watch = DivergenceWatch(u_limit=50.0 * max(self.wind.speed, 1.0))
         if self.np > 1:
@@ -530,9 +538,10 @@ class WindCase:
         with schemes:
             schemes["ddtSchemes", "default"] = "Euler"
             # 'bounded' corrects steady-state continuity errors only; not for transient runs.
-            schemes["divSchemes", "div(phi,U)"] = "Gauss linearUpwind grad(U)"
-            schemes["divSchemes", "div(phi,k)"] = "Gauss limitedLinear 1"
-            schemes["divSchemes", "div(phi,epsilon)"] = "Gauss limitedLinear 1"
+            for name in ("div(phi,U)", "div(phi,k)", "div(phi,epsilon)"):
+                scheme = schemes["divSchemes", name]
+                if isinstance(scheme, tuple) and scheme[0] == "bounded":
+                    schemes["divSchemes", name] = scheme[1:]
         solution = FoamFile(work / "system" / "fvSolution")
         with solution:
             # pisoFoam would apply them as under-relaxation of every time step.
@@ -554,6 +563,26 @@ class WindCase:
             decompose["numberOfSubdomains"] = self.np
             decompose["method"] = "hierarchical"
             decompose["coeffs", "n"] = n
+
+    def _initialise_log_law(self, work: Path) -> None:
+        """First stage: start from the inlet profile everywhere rather than a uniform field."""
+        run_app(work, "postProcess", ["-func", "writeCellCentres", "-time", "0"])
+        zero = work / "0"
+        assert self.domain_min is not None
+        centres = np.asarray(FoamFieldFile(zero / "C").internal_field, dtype=float)
+        height = centres[:, 2] - self.domain_min[2]
+        for name in ("C", "Cx", "Cy", "Cz"):
+            (zero / name).unlink(missing_ok=True)
+        w = self.wind
+        z0 = w.roughness
+        u_star = KAPPA * w.speed / math.log((w.reference_height + z0) / z0)
+        height = np.maximum(height, 0.0)
+        speed = log_law(w, height)
+        d = horizontal_direction(w.direction)
+        with FoamFieldFile(zero / "U") as u:
+            u.internal_field = np.outer(speed, d)
+        with FoamFieldFile(zero / "epsilon") as eps:
+            eps.internal_field = u_star**3 / (KAPPA * (height + z0))
 
     def _check_patches(self, work: Path, location: tuple[float, float, float]) -> None:
         """A mesh without inlet/outlet/top faces is the inside of a solid (or nothing)."""
