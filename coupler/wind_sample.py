@@ -146,6 +146,70 @@ def cell_to_point_linear(data: pv.MultiBlock, names: tuple[str, ...]) -> dict[st
     return out
 
 
+def tetrahedralise_polyhedra(
+    mesh: pv.UnstructuredGrid, point_values: dict[str, np.ndarray]
+) -> pv.UnstructuredGrid:
+    """``mesh`` with every polyhedron split into tetrahedra about its centroid, carrying
+    ``point_values`` (the centroid takes the cell's own value).
+
+    VTK interpolates inside a polyhedron with mean-value coordinates and finds the cell
+    of a point with an inside test that misses near non-planar faces; measured on a snapped
+    mesh, both leave errors of 1e-3 of a linear field. Tetrahedra interpolate linearly and
+    exactly. Faces are fanned from their smallest point id, so the two cells sharing a face
+    split it the same way and the tetrahedra stay conforming.
+    """
+    types = np.asarray(mesh.celltypes)
+    poly = np.flatnonzero(types == pv.CellType.POLYHEDRON)
+    points = np.asarray(mesh.points, dtype=np.float64)
+    conn = np.asarray(mesh.cell_connectivity, dtype=np.int64)
+    offsets = np.asarray(mesh.cell_offsets, dtype=np.int64)
+    keep = np.flatnonzero(types != pv.CellType.POLYHEDRON)
+    counts = np.diff(offsets)[keep]
+    # Connectivity of the kept cells without a Python loop: a mask over the flat array.
+    cell_of_entry = np.repeat(np.arange(len(types)), np.diff(offsets))
+    take = np.flatnonzero(types[cell_of_entry] != pv.CellType.POLYHEDRON)
+    kept_conn = conn[take]
+    kept_cells = np.insert(kept_conn, np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+    blocks = [kept_cells]
+    cell_types = [types[keep]]
+    values = {n: [np.asarray(v, dtype=np.float64)] for n, v in point_values.items()}
+    if len(poly):
+        loc_off = np.asarray(mesh.polyhedron_face_location_offsets, dtype=np.int64)
+        loc_conn = np.asarray(mesh.polyhedron_face_location_connectivity, dtype=np.int64)
+        face_off = np.asarray(mesh.polyhedron_face_offsets, dtype=np.int64)
+        face_conn = np.asarray(mesh.polyhedron_face_connectivity, dtype=np.int64)
+        n_faces = np.diff(loc_off)[poly]
+        first = np.concatenate([[0], np.cumsum(n_faces)[:-1]])
+        face_ids = loc_conn[np.repeat(loc_off[poly] - first, n_faces) + np.arange(n_faces.sum())]
+        centre_of_face = np.repeat(len(points) + np.arange(len(poly)), n_faces)
+        sizes = np.diff(face_off)[face_ids]
+        tets = []
+        for n in np.unique(sizes):
+            group = np.flatnonzero(sizes == n)
+            verts = face_conn[face_off[face_ids[group]][:, None] + np.arange(n)]
+            start = np.argmin(verts, axis=1)
+            verts = verts[np.arange(len(group))[:, None], (start[:, None] + np.arange(n)) % n]
+            for i in range(1, n - 1):
+                tets.append(
+                    np.column_stack(
+                        [verts[:, 0], verts[:, i], verts[:, i + 1], centre_of_face[group]]
+                    )
+                )
+        tet = np.concatenate(tets)
+        blocks.append(np.column_stack([np.full(len(tet), 4), tet]).ravel())
+        cell_types.append(np.full(len(tet), pv.CellType.TETRA, dtype=np.uint8))
+        centres = np.asarray(mesh.cell_data["C"], dtype=np.float64)[poly]
+        points = np.concatenate([points, centres])
+        for n in point_values:
+            values[n].append(np.asarray(mesh.cell_data[n], dtype=np.float64)[poly])
+    out = pv.UnstructuredGrid(
+        np.concatenate(blocks), np.concatenate(cell_types).astype(np.uint8), points
+    )
+    for n, parts in values.items():
+        out.point_data[n] = np.concatenate(parts)
+    return out
+
+
 def _as2d(array: np.ndarray) -> np.ndarray:
     a = np.asarray(array, dtype=np.float64)
     return a.reshape(len(a), -1)
@@ -171,10 +235,7 @@ def sample_wind(
     data = read_foam_time(case_dir, time)
     mesh = data["internalMesh"]
     point_values = cell_to_point_linear(data, ("U", "k"))
-    probe_mesh = mesh.copy(deep=False)
-    probe_mesh.clear_data()
-    probe_mesh.point_data["U"] = point_values["U"]
-    probe_mesh.point_data["k"] = point_values["k"]
+    probe_mesh = tetrahedralise_polyhedra(mesh, {n: point_values[n] for n in ("U", "k")})
     grid = pv.ImageData(dimensions=shape3, spacing=spacing3, origin=origin3)
     sampled = grid.sample(probe_mesh, locator="cell_tree", pass_cell_data=False)
     mask = np.asarray(sampled.point_data["vtkValidPointMask"]).astype(bool)

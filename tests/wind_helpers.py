@@ -1,0 +1,47 @@
+"""Shared set-ups for the wind tests: tiny closed scenes and wind settings."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import meshio
+
+from coupler.config import Wind
+from coupler.scenes import Shape, box, ground, mesh_object
+from coupler.wind_case import Padding, WindCase
+
+# The cube scene (Oikawa / Tominaga) at test size: 3 m/s at 1 m, z0 = 0.2 mm.
+CUBE_WIND = Wind(
+    speed=3.0,
+    reference_height=1.0,
+    roughness=0.0002,
+    cell_size=0.5,
+    surface_level=(2, 3),
+    iterations=50,
+)
+CUBE_PADDING = Padding(upstream=2, downstream=4, sides=1.5, top=2)
+CUBE_SCENE = ((-1.0, -1.0, -0.5), (2.0, 1.0, 1.0))  # slab bbox, cube top at z = 1
+
+
+def write_stl(path: Path, shapes: list[Shape], mesh_size: float) -> Path:
+    """Closed union of ``shapes`` (gmsh) as a binary STL."""
+    points, triangles = mesh_object(shapes, mesh_size)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meshio.write(path, meshio.Mesh(points, [("triangle", triangles)]), binary=True)
+    return path
+
+
+def cube_stl(path: Path) -> Path:
+    """A 1 m cube centred at the origin on a 3 m x 2 m ground slab (top at z = 0)."""
+    return write_stl(
+        path, ground(-1, -1, 2, 1, thickness=0.5) + [box(-0.5, -0.5, 0.5, 0.5, 1.0)], 0.2
+    )
+
+
+def cube_case(case_dir: Path, np: int = 1, **wind: object) -> WindCase:
+    """A prepared (blockMesh done) WindCase for the test cube."""
+    wc = WindCase(case_dir, replace(CUBE_WIND, **wind), np=np)
+    wc.padding = CUBE_PADDING
+    wc.prepare(*CUBE_SCENE)
+    return wc
