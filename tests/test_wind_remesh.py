@@ -1,0 +1,71 @@
+"""Remesh only when needed: surface distance and the tolerance rule; the case template."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import pyvista as pv
+from foamlib import FoamFile
+
+from coupler.config import Wind
+from coupler.remesh import needs_remesh, surface_moved
+from coupler.wind_case import WindCase, install_template, template_dir
+
+
+def test_surface_moved_is_distance_to_the_triangles():
+    plane = pv.Plane(i_size=4, j_size=4, i_resolution=8, j_resolution=8).triangulate()
+    # Points on the old plane but between its vertices: 0 to the triangles, not to corners.
+    between = pv.Plane(i_size=4, j_size=4, i_resolution=7, j_resolution=7).triangulate()
+    assert surface_moved(plane, between) < 1e-6
+    assert surface_moved(plane.points, between.points) > 0.1  # points only: an upper bound
+    lifted = plane.copy()
+    lifted.points[:, 2] += 0.07
+    assert surface_moved(plane, lifted) == pytest.approx(0.07, abs=1e-6)
+
+
+def test_surface_moved_sees_a_heap_appear_and_disappear():
+    flat = pv.Plane(i_size=4, j_size=4, i_resolution=16, j_resolution=16).triangulate()
+    heap = flat.copy()
+    r = np.linalg.norm(heap.points[:, :2], axis=1)
+    heap.points[:, 2] = np.maximum(0.0, 0.4 - r)  # a 0.4 m cone in the middle
+    assert surface_moved(flat, heap) == pytest.approx(0.4, rel=1e-3)
+    assert surface_moved(heap, flat) == pytest.approx(0.4, rel=1e-3)
+
+
+def test_needs_remesh_against_the_surface_cell():
+    wind = Wind(cell_size=1.0, surface_level=(2, 3), remesh_tolerance=0.5)
+    cell = wind.cell_size / 2 ** wind.surface_level[0]  # 0.25 m
+    assert not needs_remesh(0.1, wind, cell)
+    assert not needs_remesh(0.125, wind, cell)
+    assert needs_remesh(0.13, wind, cell)
+
+
+def test_template_installs_and_parses(tmp_path):
+    install_template(tmp_path)
+    for part in ("system", "constant", "0.orig"):
+        assert (tmp_path / part).is_dir()
+    assert (tmp_path / "case.foam").is_file()
+    control = FoamFile(tmp_path / "system" / "controlDict")
+    assert control["writeFormat"] == "binary"
+    assert FoamFile(tmp_path / "constant" / "turbulenceProperties")["RAS", "RASModel"] == "kEpsilon"
+    nut = FoamFile(tmp_path / "0.orig" / "nut")["boundaryField"]
+    assert nut["ground"]["type"] == "nutkAtmRoughWallFunction"
+    assert FoamFile(tmp_path / "0.orig" / "U")["boundaryField"]["inlet"]["type"] == (
+        "atmBoundaryLayerInletVelocity"
+    )
+    assert "residualControl" in FoamFile(tmp_path / "system" / "fvSolution")["SIMPLE"]
+    assert (template_dir() / "system" / "snappyHexMeshDict").is_file()
+
+
+def test_padding_follows_the_wind_direction(tmp_path):
+    wc = WindCase(tmp_path, Wind(direction=(0.0, -1.0, 0.0), cell_size=1.0))
+    wc.prepare((0.0, 0.0, -1.0), (10.0, 10.0, 2.0))  # H = 2; the wind blows towards -y
+    assert wc.domain_min[1] == pytest.approx(-30.0)  # 15 H downstream
+    assert wc.domain_max[1] == pytest.approx(20.0)  # 5 H upstream
+    assert wc.domain_min[0] == pytest.approx(-10.0) and wc.domain_max[0] == pytest.approx(20.0)
+    assert wc.domain_max[2] == pytest.approx(12.0)  # H + 5 H
+    boundary = dict(FoamFile(tmp_path / "system" / "blockMeshDict")["boundary"])
+    assert boundary["inlet"]["faces"] == [[3, 7, 6, 2]]  # the +y face
+    assert boundary["outlet"]["faces"] == [[0, 1, 5, 4]]
+    abl = FoamFile(tmp_path / "0.orig" / "include" / "ABLConditions")
+    assert abl["flowDir"] == pytest.approx([0.0, -1.0, 0.0])
