@@ -44,6 +44,7 @@ class Shape:
     at: tuple[float, float, float]  # box: min corner; sphere: centre
     size: tuple[float, float, float] | float  # box: extents; sphere: radius
     rotate: tuple[tuple[float, float, float], float] | None = None  # (axis, degrees)
+    subtract: bool = False  # cut this shape out of the others (bowls, cavities)
 
 
 @dataclass
@@ -257,9 +258,12 @@ def mesh_object(shapes: list[Shape], mesh_size: float) -> tuple[np.ndarray, np.n
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("object")
-        volumes = [_add_shape(s) for s in shapes]
+        volumes = [_add_shape(s) for s in shapes if not s.subtract]
+        holes = [_add_shape(s) for s in shapes if s.subtract]
         if len(volumes) > 1:
-            gmsh.model.occ.fuse(volumes[:1], volumes[1:])
+            volumes, _ = gmsh.model.occ.fuse(volumes[:1], volumes[1:])
+        if holes:
+            gmsh.model.occ.cut(volumes, holes)
         gmsh.model.occ.synchronize()
         gmsh.option.setNumber("Mesh.MeshSizeMax", mesh_size)
         gmsh.option.setNumber("Mesh.MeshSizeMin", mesh_size / 4)

@@ -28,3 +28,20 @@ def case_factory(tmp_path: Path):
         return make_case(tmp_path / (name or scene), scene, overrides)
 
     return factory
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--stress-all",
+        action="store_true",
+        help="also run the heavy stress tests (10⁶ packages …), as `snowdrift bench --stress` does",
+    )
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--stress-all"):
+        return
+    skip = pytest.mark.skip(reason="heavy stress case: run with --stress-all")
+    for item in items:
+        if "stress_all" in item.keywords:
+            item.add_marker(skip)

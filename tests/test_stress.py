@@ -1,0 +1,201 @@
+"""Numerical stress tests of the snow core: every condition asserts the same invariants.
+
+Invariants: no NaN/Inf; volume bookkeeping closes; the free snow slope stays under the
+angle-of-repose bound; the solid level set is bit-for-bit unchanged; the snow level set
+stays a valid signed distance field (OpenVDB checkLevelSet) and never shrinks.
+
+`./Alltest` runs the bounded subset (marked `stress` only); `snowdrift bench --stress`
+also runs the heavy cases (marked `stress_all`, enabled by --stress-all).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapes
+import snow_core as sc
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+pytestmark = pytest.mark.stress
+
+SLOPE_TOLERANCE_DEG = 5.0
+
+
+def new_scene(objects, voxel=0.03, half_width=3):
+    scene = sc.Scene(voxel_size=voxel, half_width=half_width)
+    for name, (points, triangles), smooth in objects:
+        scene.add_object(name, points, triangles, smooth)
+    return scene
+
+
+def params(volume, source, radius=0.06, temperature=-5.0, **extra):
+    p = sc.StageParams()
+    p.temperature = temperature
+    p.volume = volume
+    p.source_origin, p.source_u, p.source_v = source
+    p.package_radius = radius
+    p.min_slide_radius = extra.pop("min_slide_radius", max(0.6 * radius, 0.02))
+    for key, value in extra.items():
+        setattr(p, key, value)
+    return p
+
+
+def probe_points(scene, n=4000, seed=0):
+    lo, hi = (np.asarray(b) for b in scene.bounds())
+    rng = np.random.default_rng(seed)
+    return lo + rng.random((n, 3)) * (hi - lo)
+
+
+def run_checked(scene, wind, p, label=""):
+    """Run one stage and assert every invariant; returns the stats."""
+    probes = probe_points(scene)
+    solid_before = scene.sample_solid_phi(probes)
+    snow_before = scene.sample_phi(probes)
+    volume_before = scene.snow_volume()
+    stats = scene.run_stage(wind, p)
+
+    numbers = [v for v in stats.values() if isinstance(v, int | float)]
+    assert all(math.isfinite(v) for v in numbers), f"{label}: non-finite stats {stats}"
+    snow_after = scene.sample_phi(probes)
+    assert np.isfinite(snow_after).all(), f"{label}: NaN in the snow level set"
+
+    out = stats["deposited"] + stats["left"] + stats["discarded"] + stats["in_flight"]
+    out += stats["sliding"]
+    assert abs(stats["emitted"] - out) <= 1e-3 * stats["emitted"], f"{label}: {stats}"
+    assert stats["in_flight"] == 0.0 and stats["sliding"] == 0.0
+    assert stats["discarded"] <= 0.01 * stats["emitted"], f"{label}: discarded {stats}"
+
+    # Bit for bit: the solid is never written.
+    np.testing.assert_array_equal(scene.sample_solid_phi(probes), solid_before)
+    # Snow only grows (up to renormalisation round-off) and never dips into the solid.
+    voxel = scene.voxel_size
+    assert (snow_after <= snow_before + 0.05 * voxel).all(), f"{label}: snow shrank"
+    assert (snow_after <= solid_before + 1e-6).all(), f"{label}: snow inside-out"
+    assert scene.check_level_sets() == "", f"{label}: {scene.check_level_sets()}"
+    gained = scene.snow_volume() - volume_before
+    assert gained == pytest.approx(stats["deposited"], rel=0.05, abs=2 * voxel**3 * 100)
+
+    bound = 90.0 - sc.theta_aor_deg(p.temperature) + SLOPE_TOLERANCE_DEG
+    if stats["deposited"] > 0:
+        assert scene.max_slope_deg() <= bound, f"{label}: slope {scene.max_slope_deg()}"
+    return stats
+
+
+SOURCE_1M = ((-0.5, -0.5, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+CALM = sc.Wind(speed=0.0)
+
+
+@pytest.mark.parametrize("temperature", [-40.0, -20.0, -8.5, -2.0, 0.0])
+def test_temperature_range(temperature):
+    scene = new_scene([("ground", shapes.ground(1.0), 0.8)])
+    run_checked(scene, CALM, params(0.01, SOURCE_1M, temperature=temperature), f"T={temperature}")
+
+
+@pytest.mark.parametrize("speed", [0.0, 5.0, 20.0, 40.0])
+def test_wind_speed_range(speed):
+    # Log-law global wind over a block on the ground; at 40 m/s most snow leaves.
+    scene = new_scene(
+        [
+            ("ground", shapes.ground(2.0), 0.8),
+            ("block", shapes.box((-0.3, -0.3, -0.1), (0.3, 0.3, 0.5)), 0.5),
+        ]
+    )
+    wind = sc.Wind(speed=speed, direction=(1.0, 0.0, 0.0), roughness=0.01, reference_height=1.0)
+    source = ((-1.8, -0.8, 1.0), (1.6, 0.0, 0.0), (0.0, 1.6, 0.0))
+    p = params(0.01, source, domain_min=(-2.0, -2.0, -0.5), domain_max=(2.0, 2.0, 3.0))
+    stats = run_checked(scene, wind, p, f"U={speed}")
+    if speed >= 20.0:
+        assert stats["left"] > stats["deposited"]
+
+
+@pytest.mark.parametrize("smoothness", [0.0, 1.0])
+def test_smoothness_extremes(smoothness):
+    scene = new_scene(
+        [
+            ("ground", shapes.ground(1.0), smoothness),
+            ("ball", shapes.sphere((0, 0, 0.3), 0.35), smoothness),
+        ]
+    )
+    run_checked(scene, CALM, params(0.02, SOURCE_1M), f"C={smoothness}")
+
+
+@pytest.mark.parametrize(
+    ("name", "solid"),
+    [
+        ("thin plate", lambda: shapes.plate((0, 0, 0.5), (0.8, 0.8), 0.03, tilt_deg=10.0)),
+        ("knife edge", lambda: shapes.knife_edge(1.0, 0.3, 0.4)),
+        ("bowl", lambda: shapes.bowl((0, 0, 0.4), 0.35)),
+        ("overhang", lambda: shapes.box((-0.4, -0.4, 0.5), (0.4, 0.4, 0.56))),
+    ],
+)
+def test_awkward_geometry(name, solid):
+    scene = new_scene([("ground", shapes.ground(1.0), 0.8), (name.replace(" ", "_"), solid(), 0.5)])
+    stats = run_checked(scene, CALM, params(0.02, SOURCE_1M), name)
+    assert stats["deposited"] > 0.5 * stats["emitted"]
+
+
+@pytest.mark.parametrize("radius_in_voxels", [0.7, 20.0])
+def test_package_size_extremes(radius_in_voxels):
+    voxel = 0.03
+    # A package smaller than a voxel, or one far larger than the 0.1 m post it lands on.
+    scene = new_scene(
+        [
+            ("ground", shapes.ground(1.0), 0.8),
+            ("post", shapes.box((-0.05, -0.05, -0.1), (0.05, 0.05, 0.4)), 0.5),
+        ],
+        voxel=voxel,
+    )
+    radius = radius_in_voxels * voxel
+    p = params(0.02, SOURCE_1M, radius=radius, min_slide_radius=min(radius, 0.02))
+    run_checked(scene, CALM, p, f"r={radius_in_voxels} voxels")
+
+
+def test_many_small_updates_do_not_drift():
+    """update_every 1: every collision renormalises; the surface must stay where snow was put."""
+    voxel = 0.02
+    scene = new_scene([("ground", shapes.ground(1.0, size=0.5), 0.8)], voxel=voxel)
+    source = ((-0.4, -0.4, 0.5), (0.8, 0.0, 0.0), (0.0, 0.8, 0.0))
+    radius = 0.03
+    p = params(1200 * 4.0 / 3.0 * math.pi * radius**3, source, radius=radius, update_every=1)
+    stats = run_checked(scene, CALM, p, "1000 updates")
+    assert stats["updates"] >= 1000
+    spacing = voxel
+    n = int(1.8 / spacing)
+    depth = np.asarray(scene.depth_raster((-0.9, -0.9), spacing, n, n))
+    xy = -0.9 + spacing * np.arange(n)
+    x, y = np.meshgrid(xy, xy, indexing="ij")
+    far = (np.abs(x) > 0.4 + 0.35) | (np.abs(y) > 0.4 + 0.35)  # beyond reach of any deposit
+    assert np.abs(depth[far]).max() < 0.5 * voxel
+    assert depth.sum() * spacing**2 == pytest.approx(stats["deposited"], rel=0.05)
+
+
+@pytest.mark.stress_all
+def test_a_million_packages_in_one_stage():
+    scene = new_scene([("ground", shapes.ground(2.0, size=1.0), 0.8)], voxel=0.02)
+    radius = 0.02
+    source = ((-1.8, -1.8, 0.5), (3.6, 0.0, 0.0), (0.0, 3.6, 0.0))
+    p = params(1.0e6 * 4.0 / 3.0 * math.pi * radius**3, source, radius=radius, update_every=2000)
+    stats = run_checked(scene, CALM, p, "1e6 packages")
+    assert stats["packages"] >= 1_000_000
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=list(HealthCheck))
+@given(
+    temperature=st.floats(-40.0, 0.0),
+    smoothness=st.floats(0.0, 1.0),
+    radius=st.floats(0.04, 0.12),
+    height=st.floats(0.1, 0.6),
+    width=st.floats(0.1, 0.8),
+    speed=st.floats(0.0, 10.0),
+)
+def test_random_scenes_keep_the_invariants(temperature, smoothness, radius, height, width, speed):
+    block = shapes.box((-width / 2, -width / 2, -0.1), (width / 2, width / 2, height))
+    scene = new_scene(
+        [("ground", shapes.ground(1.0), smoothness), ("block", block, smoothness)], voxel=0.03
+    )
+    wind = sc.Wind(speed=speed, reference_height=1.0)
+    p = params(0.01, SOURCE_1M, radius=radius, temperature=temperature)
+    run_checked(scene, wind, p, f"T={temperature} C={smoothness} r={radius} U={speed}")
