@@ -14,10 +14,11 @@ import math
 
 import numpy as np
 import pytest
-import shapes
-import snow_core as sc
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+import shapes
+import snow_core as sc
 
 pytestmark = pytest.mark.stress
 
