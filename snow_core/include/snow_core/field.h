@@ -1,0 +1,101 @@
+#pragma once
+/// @file field.h
+/// @brief Read-only view of the union (minimum) of several narrow-band level sets on one
+/// transform: what collisions and sliding see (DESIGN.md: the union over all objects).
+/// @details One instance per thread: it owns value accessors, which are not thread-safe.
+/// Requires every grid to use the same uniform linear transform with voxel centres at
+/// integer multiples of the voxel size (Scene guarantees it).
+
+#include <openvdb/openvdb.h>
+
+#include <cmath>
+#include <vector>
+
+namespace snow {
+
+using openvdb::Coord;
+using openvdb::FloatGrid;
+using Vec3d = openvdb::math::Vec3d;
+
+class UnionField {
+ public:
+  UnionField(const std::vector<const FloatGrid*>& grids, double voxelSize)
+      : dx_(voxelSize), inv_(1.0 / voxelSize) {
+    acc_.reserve(grids.size());
+    for (const FloatGrid* g : grids) acc_.emplace_back(g->tree());
+  }
+
+  double voxelSize() const { return dx_; }
+  size_t size() const { return acc_.size(); }
+
+  /// Minimum over grids of the voxel value at @a ijk.
+  float voxel(const Coord& ijk) {
+    float v = acc_[0].getValue(ijk);
+    for (size_t g = 1; g < acc_.size(); ++g) v = std::min(v, acc_[g].getValue(ijk));
+    return v;
+  }
+  /// Voxel value of grid @a g only.
+  float voxel(size_t g, const Coord& ijk) { return acc_[g].getValue(ijk); }
+
+  /// Trilinear union phi at world point @a p (min of the per-grid trilinear values).
+  double phi(const Vec3d& p) {
+    double best = 0.0;
+    for (size_t g = 0; g < acc_.size(); ++g) {
+      const double v = phi(g, p);
+      if (g == 0 || v < best) best = v;
+    }
+    return best;
+  }
+
+  /// Trilinear phi of grid @a g at world point @a p.
+  double phi(size_t g, const Vec3d& p) {
+    const Vec3d s = p * inv_;
+    const Coord c(int(std::floor(s.x())), int(std::floor(s.y())), int(std::floor(s.z())));
+    const double fx = s.x() - c.x(), fy = s.y() - c.y(), fz = s.z() - c.z();
+    auto& a = acc_[g];
+    const double v000 = a.getValue(c), v100 = a.getValue(c.offsetBy(1, 0, 0));
+    const double v010 = a.getValue(c.offsetBy(0, 1, 0)), v110 = a.getValue(c.offsetBy(1, 1, 0));
+    const double v001 = a.getValue(c.offsetBy(0, 0, 1)), v101 = a.getValue(c.offsetBy(1, 0, 1));
+    const double v011 = a.getValue(c.offsetBy(0, 1, 1)), v111 = a.getValue(c.offsetBy(1, 1, 1));
+    const double x00 = v000 + fx * (v100 - v000), x10 = v010 + fx * (v110 - v010);
+    const double x01 = v001 + fx * (v101 - v001), x11 = v011 + fx * (v111 - v011);
+    const double y0 = x00 + fy * (x10 - x00), y1 = x01 + fy * (x11 - x01);
+    return y0 + fz * (y1 - y0);
+  }
+
+  /// Index of the grid with the smallest phi at @a p (the object a package hit).
+  size_t nearest(const Vec3d& p) {
+    size_t best = 0;
+    double bv = 0.0;
+    for (size_t g = 0; g < acc_.size(); ++g) {
+      const double v = phi(g, p);
+      if (g == 0 || v < bv) bv = v, best = g;
+    }
+    return best;
+  }
+
+  /// Central-difference gradient of the union phi at @a p (step one voxel).
+  Vec3d grad(const Vec3d& p) {
+    Vec3d g;
+    for (int a = 0; a < 3; ++a) {
+      Vec3d e(0.0);
+      e[a] = dx_;
+      g[a] = (phi(p + e) - phi(p - e)) * (0.5 * inv_);
+    }
+    return g;
+  }
+
+  /// Central-difference gradient of the union voxel values at grid point @a ijk.
+  Vec3d gradVoxel(const Coord& ijk) {
+    return Vec3d(voxel(ijk.offsetBy(1, 0, 0)) - voxel(ijk.offsetBy(-1, 0, 0)),
+                 voxel(ijk.offsetBy(0, 1, 0)) - voxel(ijk.offsetBy(0, -1, 0)),
+                 voxel(ijk.offsetBy(0, 0, 1)) - voxel(ijk.offsetBy(0, 0, -1))) *
+           (0.5 * inv_);
+  }
+
+ private:
+  double dx_, inv_;
+  std::vector<FloatGrid::ConstAccessor> acc_;
+};
+
+}  // namespace snow

@@ -1,0 +1,62 @@
+#pragma once
+/// @file level_set_update.h
+/// @brief Local growth of the snow level sets by buffered deposits (Hinks 2006 §3.5.3 done as
+/// DESIGN.md and §5 ask): each deposit writes min(phi, psi) only in its own voxels, with psi
+/// the exact signed distance of its f_c solid, and only the changed voxels are renormalised.
+/// @details Cost follows the snow added, never the size of the scene:
+///  - the §3.5.3 propagation converges to the union of the surface with the f_c shapes;
+///    writing that union directly is equivalent. Outside the union, min of exact distances is
+///    the exact distance, so the collision side of the band needs no renormalisation;
+///  - inside, min under-estimates |phi| near new creases: the changed interior voxels that do
+///    not touch the interface are recomputed with a few Gauss-Seidel sweeps of the first-order
+///    Godunov eikonal update, seeded by their neighbours (a local fast sweep);
+///  - the gain of each deposit is measured on the grid (a linear-ramp Heaviside of one voxel,
+///    exact for a plane) on the union over all objects, so overlaps never count twice.
+/// Requires: all grids share one uniform transform with the band half width given.
+
+#include <openvdb/openvdb.h>
+
+#include <vector>
+
+#include "snow_core/deposit.h"
+
+namespace snow {
+
+class LocalLevelSetUpdater {
+ public:
+  /// @a snow: the snow (snow union solid) grids of all objects, modified in place.
+  LocalLevelSetUpdater(const std::vector<FloatGrid*>& snow, double voxelSize, double halfWidth);
+
+  /// Write deposit @a d into grid d.object and return the measured gain of the union volume
+  /// [m^3]. If the gain exceeds d.volume (grid discretisation), the deposit is undone and
+  /// rewritten with a smaller height (secant), so the level set never gains more than the
+  /// package carried; d.height holds the height finally written.
+  double apply(Deposit& d);
+
+  /// Renormalise the interior voxels changed since the last call; returns the change of the
+  /// measured union volume (usually 0: the interface voxels are not touched).
+  double renormalize();
+
+  /// Voxels written since construction / renormalised in the last renormalize() call.
+  size_t writtenVoxels() const { return written_; }
+  size_t renormalizedVoxels() const { return renormalized_; }
+
+ private:
+  struct Rec {
+    Coord ijk;
+    float old;
+    bool on;
+  };
+  double write(const Deposit& d, std::vector<Rec>& recs);
+  void undo(size_t object, const std::vector<Rec>& recs);
+  float others(size_t object, const Coord& ijk);
+  double heaviside(double phi) const;
+
+  std::vector<FloatGrid*> grids_;
+  std::vector<FloatGrid::Accessor> acc_;
+  double dx_, w_;
+  std::vector<std::vector<Coord>> changed_;
+  size_t written_ = 0, renormalized_ = 0;
+};
+
+}  // namespace snow

@@ -1,0 +1,168 @@
+#include "snow_core/level_set_update.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace snow {
+
+LocalLevelSetUpdater::LocalLevelSetUpdater(const std::vector<FloatGrid*>& snow, double voxelSize,
+                                           double halfWidth)
+    : grids_(snow), dx_(voxelSize), w_(halfWidth * voxelSize), changed_(snow.size()) {
+  // Inactive values must equal the background exactly (checkLevelSet test 8).
+  if (!grids_.empty()) w_ = grids_[0]->background();
+  acc_.reserve(snow.size());
+  for (FloatGrid* g : grids_) acc_.emplace_back(g->tree());
+}
+
+double LocalLevelSetUpdater::heaviside(double phi) const {
+  return std::clamp(0.5 - phi / dx_, 0.0, 1.0);
+}
+
+float LocalLevelSetUpdater::others(size_t object, const Coord& ijk) {
+  float m = std::numeric_limits<float>::max();
+  for (size_t g = 0; g < acc_.size(); ++g)
+    if (g != object) m = std::min(m, acc_[g].getValue(ijk));
+  return m;
+}
+
+double LocalLevelSetUpdater::write(const Deposit& d, std::vector<Rec>& recs) {
+  const DepositShape shape(d);
+  Vec3d lo, hi;
+  shape.bounds(w_ + dx_, lo, hi);
+  const float w = float(w_);
+  auto& acc = acc_[d.object];
+  double gain = 0.0;
+  const int i0 = int(std::floor(lo.x() / dx_)), i1 = int(std::ceil(hi.x() / dx_));
+  const int j0 = int(std::floor(lo.y() / dx_)), j1 = int(std::ceil(hi.y() / dx_));
+  const int k0 = int(std::floor(lo.z() / dx_)), k1 = int(std::ceil(hi.z() / dx_));
+  const double zmax = d.height + w_, rmax = d.radius + w_;
+  for (int i = i0; i <= i1; ++i)
+    for (int j = j0; j <= j1; ++j)
+      for (int k = k0; k <= k1; ++k) {
+        double rho, z;
+        shape.local(Vec3d(i * dx_, j * dx_, k * dx_), rho, z);
+        if (z < -w_ - d.skirt || z > zmax || rho > rmax) continue;
+        const Coord ijk(i, j, k);
+        const float old = acc.getValue(ijk);
+        if (old <= -w) continue;  // already deep inside
+        const double psi = shape.sdfLocal(rho, z);
+        if (psi >= std::min(double(old), w_)) continue;
+        const float nv = std::max(float(psi), -w);
+        recs.push_back({ijk, old, acc.isValueOn(ijk)});
+        if (nv <= -w)
+          acc.setValueOff(ijk, -w);
+        else
+          acc.setValueOn(ijk, nv);
+        const float m = others(d.object, ijk);
+        gain += heaviside(std::min(nv, m)) - heaviside(std::min(old, m));
+      }
+  return gain * dx_ * dx_ * dx_;
+}
+
+void LocalLevelSetUpdater::undo(size_t object, const std::vector<Rec>& recs) {
+  auto& acc = acc_[object];
+  for (auto it = recs.rbegin(); it != recs.rend(); ++it) {
+    if (it->on)
+      acc.setValueOn(it->ijk, it->old);
+    else
+      acc.setValueOff(it->ijk, it->old);
+  }
+}
+
+double LocalLevelSetUpdater::apply(Deposit& d) {
+  d.skirt = dx_;
+  std::vector<Rec> recs;
+  double gain = write(d, recs);
+  // Never gain more than the package carried: shrink h (gain is ~linear in h) and rewrite.
+  for (int it = 0; it < 4 && gain > d.volume * (1.0 + 1e-6) && gain > 0.0; ++it) {
+    undo(d.object, recs);
+    recs.clear();
+    d.height *= d.volume / gain * (1.0 - 1e-4);
+    gain = write(d, recs);
+  }
+  auto& ch = changed_[d.object];
+  for (const Rec& r : recs) ch.push_back(r.ijk);
+  written_ += recs.size();
+  return gain;
+}
+
+double LocalLevelSetUpdater::renormalize() {
+  const float w = float(w_);
+  const double h = dx_;
+  double delta = 0.0;
+  renormalized_ = 0;
+  static const Coord kNb[6] = {Coord(1, 0, 0),  Coord(-1, 0, 0), Coord(0, 1, 0),
+                               Coord(0, -1, 0), Coord(0, 0, 1),  Coord(0, 0, -1)};
+  for (size_t o = 0; o < grids_.size(); ++o) {
+    auto& ch = changed_[o];
+    if (ch.empty()) continue;
+    std::sort(ch.begin(), ch.end());
+    ch.erase(std::unique(ch.begin(), ch.end()), ch.end());
+    auto& acc = acc_[o];
+    // Interior voxels not touching the interface: their |phi| may be too small after min.
+    std::vector<Coord> in;
+    std::vector<float> before;
+    for (const Coord& c : ch) {
+      const float v = acc.getValue(c);
+      if (!(v < 0.0f) || v <= -w) continue;
+      bool interior = true;
+      for (const Coord& nb : kNb)
+        if (!(acc.getValue(c + nb) < 0.0f)) {
+          interior = false;
+          break;
+        }
+      if (!interior) continue;
+      in.push_back(c);
+      before.push_back(v);
+    }
+    for (const Coord& c : in) acc.setValueOnly(c, -w);
+    const int passes = 2 * int(std::ceil(w_ / dx_)) + 4;
+    for (int pass = 0; pass < passes; ++pass) {
+      double change = 0.0;
+      const bool fwd = (pass % 2) == 0;
+      for (size_t n = 0; n < in.size(); ++n) {
+        const Coord& c = in[fwd ? n : in.size() - 1 - n];
+        double a[3];
+        for (int ax = 0; ax < 3; ++ax) {
+          const double lo = -double(acc.getValue(c + kNb[2 * ax]));
+          const double hi = -double(acc.getValue(c + kNb[2 * ax + 1]));
+          a[ax] = std::min(lo, hi);
+        }
+        std::sort(a, a + 3);
+        // First-order Godunov update of |grad D| = 1 (distance D = -phi >= 0).
+        double dnew = a[0] + h;
+        if (dnew > a[1]) {
+          dnew = 0.5 * (a[0] + a[1] +
+                        std::sqrt(std::max(0.0, 2 * h * h - (a[0] - a[1]) * (a[0] - a[1]))));
+          if (dnew > a[2]) {
+            const double s = a[0] + a[1] + a[2];
+            const double q = a[0] * a[0] + a[1] * a[1] + a[2] * a[2] - h * h;
+            dnew = (s + std::sqrt(std::max(0.0, s * s - 3.0 * q))) / 3.0;
+          }
+        }
+        const double dold = -double(acc.getValue(c));
+        if (dnew < dold) {
+          acc.setValueOnly(c, -float(dnew));
+          change = std::max(change, dold - dnew);
+        }
+      }
+      if (change < 1e-6 * h) break;
+    }
+    for (size_t n = 0; n < in.size(); ++n) {
+      const Coord& c = in[n];
+      const float v = acc.getValue(c);
+      if (v <= -w)
+        acc.setValueOff(c, -w);
+      else
+        acc.setValueOn(c, v);
+      const float m = others(o, c);
+      delta += heaviside(std::min(v, m)) - heaviside(std::min(before[n], m));
+    }
+    renormalized_ += in.size();
+    ch.clear();
+  }
+  return delta * dx_ * dx_ * dx_;
+}
+
+}  // namespace snow

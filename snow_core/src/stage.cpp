@@ -1,0 +1,482 @@
+// One stage of snowfall (Hinks 2006 §3.3-§3.5, DESIGN.md): emit packages, advect them in
+// parallel against a frozen level set, resolve their collisions in a fixed order, update the
+// snow level sets locally every updateEvery valid collisions, until every package settled.
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <deque>
+
+#include "snow_core/deposit.h"
+#include "snow_core/level_set_update.h"
+#include "snow_core/motion.h"
+#include "snow_core/physics.h"
+#include "snow_core/scene.h"
+
+namespace snow {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+Vec3d vec(const std::array<double, 3>& a) { return Vec3d(a[0], a[1], a[2]); }
+
+/// A snow package (flying) or slide package (sliding).
+struct Package {
+  Flyer f;
+  Rng rng;
+  double volume = 0, radius = 0;
+  uint32_t id = 0;
+  int generation = 0;
+  bool sliding = false;
+  int steps = 0;
+};
+
+enum class EventKind { kLeft, kDiscard, kDeposit, kSplit };
+
+/// What a package's advance ended with; resolved sequentially in batch order.
+struct Event {
+  EventKind kind = EventKind::kDiscard;
+  CollisionVerdict verdict = CollisionVerdict::kUnstable;
+  Deposit deposit;  // kDeposit
+  Vec3d impact{0.0}, normal{0.0, 0.0, 1.0};
+  bool released = false;
+  std::vector<Vec3d> path;  // slide positions (trace only)
+};
+
+// Unit vectors spanning the plane normal to n.
+void planeBasis(const Vec3d& n, Vec3d& e1, Vec3d& e2) {
+  const Vec3d ref = std::fabs(n.x()) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
+  e1 = (ref - n * ref.dot(n)).unitSafe();
+  e2 = n.cross(e1);
+}
+}  // namespace
+
+/// The stage loop; friend of Scene.
+class StageRunner {
+ public:
+  StageRunner(Scene& scene, const Wind& wind, const StageParams& p, const ProgressFn& progress,
+              bool trace)
+      : s_(scene), wind_(wind), p_(p), progress_(progress), trace_(trace) {}
+
+  StageStats run();
+
+ private:
+  void emit(Package& pk, uint32_t id);
+  void advance(Package& pk, UnionField& field, Event& ev) const;
+  bool snap(UnionField& field, Vec3d& x) const;
+  void resolve(Package& pk, Event& ev);
+  void spawnSlides(double volume, const Vec3d& impact, const Vec3d& n, double x1, int generation);
+  void flush();
+  bool inDomain(const Vec3d& x) const {
+    for (int a = 0; a < 3; ++a)
+      if (!(x[a] >= lo_[a] && x[a] <= hi_[a])) return false;
+    return true;
+  }
+  void report(bool force);
+
+  Scene& s_;
+  const Wind& wind_;
+  const StageParams& p_;
+  const ProgressFn& progress_;
+  bool trace_;
+
+  MotionModel model_;
+  CollisionSettings flying_, slidingSet_;
+  double beta_ = 0, w_ = 0, vPkg_ = 0, vMin_ = 0, smallPool_ = 0, debt_ = 0;
+  Vec3d lo_, hi_, down_, smallAt_{0.0}, smallN_{0, 0, 1};
+  uint64_t nEmit_ = 0, emitted_ = 0, done_ = 0;
+  std::vector<Package> pk_;
+  std::deque<uint32_t> queue_;
+  std::vector<Deposit> buffer_;
+  std::unique_ptr<LocalLevelSetUpdater> updater_;
+  StageStats st_;
+  Clock::time_point t0_, lastReport_;
+};
+
+void StageRunner::emit(Package& pk, uint32_t id) {
+  pk.id = id;
+  pk.rng = Rng(p_.seed, p_.stage, id);
+  drawFlyerProperties(model_, pk.rng, pk.f);
+  const double a = pk.rng.uniform(), b = pk.rng.uniform();
+  pk.f.x = vec(p_.sourceOrigin) + vec(p_.sourceU) * a + vec(p_.sourceV) * b;
+  // Enter at equilibrium with the local wind: falling at terminal speed.
+  pk.f.u = wind_.velocity(pk.f.x) + down_ * model_.terminalSpeed(pk.f.uMax);
+  pk.volume = st_.emitted > 0 ? p_.volume / double(nEmit_) : 0.0;
+  pk.radius = p_.packageRadius;
+}
+
+bool StageRunner::snap(UnionField& field, Vec3d& x) const {
+  // eq. 3.14 with its phi: x <- x - c phi grad/|grad|, c = 1.1 inside, 0.9 outside.
+  for (int it = 0; it < 2; ++it) {
+    const double phi = field.phi(x);
+    const Vec3d g = field.grad(x);
+    const double gl = g.length();
+    if (gl < 0.2) return false;
+    x -= g * ((phi < 0.0 ? 1.1 : 0.9) * phi / gl);
+  }
+  return true;
+}
+
+void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
+  Flyer& f = pk.f;
+  const double dx = s_.dx_;
+  auto smooth = [&](size_t obj) { return s_.objects_[obj].smoothness; };
+  for (;;) {
+    if (!pk.sliding) {
+      if (++pk.steps > p_.maxFlightSteps) {
+        ev.kind = EventKind::kDiscard;
+        return;
+      }
+      if (!inDomain(f.x)) {
+        ev.kind = EventKind::kLeft;
+        ev.impact = f.x;
+        return;
+      }
+      if (field.phi(f.x) < 0.0) {
+        // The snow grew around a package in flight: lift it out against gravity, then snap.
+        int n = 0;
+        while (field.phi(f.x) < -(w_ - dx) && n++ < 100000) f.x -= down_ * dx;
+        if (!snap(field, f.x)) {
+          ev.kind = EventKind::kDiscard;
+          return;
+        }
+      }
+      Vec3d uw = wind_.velocity(f.x);
+      const double dt = flightTimeStep(model_, f, uw);
+      if (p_.turbulentDispersion) uw = turbulentWind(wind_, uw, f, pk.rng, dt);
+      const Vec3d prev = f.x;
+      flightStep(model_, f, uw, dt);
+      const double phi = field.phi(f.x);
+      if (phi >= beta_) continue;
+      if (!(phi < 0.0) && !(field.grad(f.x).dot(f.x - prev) < 0.0)) continue;
+      Vec3d xc = f.x;
+      if (!snap(field, xc)) continue;
+      const Vec3d g = field.grad(xc);
+      if (g.length() < 0.2) continue;
+      const Vec3d n = g.unitSafe();
+      const size_t obj = field.nearest(xc);
+      CollisionTest ct = testCollision(field, xc, n, pk.volume, pk.radius, smooth(obj), flying_);
+      ev.impact = xc;
+      ev.normal = n;
+      ev.verdict = ct.verdict;
+      if (ct.verdict == CollisionVerdict::kValid) {
+        ev.kind = EventKind::kDeposit;
+        ev.deposit = ct.deposit;
+        ev.deposit.object = int(obj);
+      } else {
+        ev.kind = EventKind::kSplit;
+      }
+      return;
+    }
+    // Sliding (eq. 3.11-3.16): stick, test, accelerate along the tangent plane.
+    if (++pk.steps > p_.maxSlideSteps) {
+      ev.kind = EventKind::kDiscard;
+      return;
+    }
+    if (!inDomain(f.x)) {
+      ev.kind = EventKind::kLeft;
+      ev.impact = f.x;
+      return;
+    }
+    const bool stuck = field.phi(f.x) < beta_ && snap(field, f.x);
+    const Vec3d g = field.grad(f.x);
+    if (!stuck || g.length() < 0.2) {  // dropped away from the surface: fly again
+      pk.sliding = false;
+      ev.released = true;
+      continue;
+    }
+    const Vec3d n = g.unitSafe();
+    if (trace_) ev.path.push_back(f.x);
+    if (n.dot(down_) > 0.0) {  // the surface faces down: release (DESIGN.md)
+      pk.sliding = false;
+      ev.released = true;
+      continue;
+    }
+    const size_t obj = field.nearest(f.x);
+    CollisionTest ct = testCollision(field, f.x, n, pk.volume, pk.radius, smooth(obj), slidingSet_);
+    if (ct.verdict == CollisionVerdict::kValid) {
+      ev.kind = EventKind::kDeposit;
+      ev.verdict = ct.verdict;
+      ev.deposit = ct.deposit;
+      ev.deposit.object = int(obj);
+      ev.impact = f.x;
+      ev.normal = n;
+      return;
+    }
+    const Vec3d gv = model_.gravity;
+    const Vec3d a = (gv - n * gv.dot(n)) * p_.slideAcceleration;  // eq. 3.11-3.13
+    f.u -= n * f.u.dot(n);                                        // stay on the tangent plane
+    const double us = f.u.length(), al = a.length();
+    // At most one voxel per step (eq. 3.15 solved for the distance dx), at most 0.1 s.
+    const double den = us + std::sqrt(us * us + 2.0 * al * dx);
+    const double dt = den > 20.0 * dx ? 2.0 * dx / den : 0.1;
+    f.x += f.u * dt + a * (0.5 * dt * dt);  // eq. 3.15
+    f.u += a * dt;                          // eq. 3.16
+    f.t += dt;
+  }
+}
+
+void StageRunner::spawnSlides(double volume, const Vec3d& impact, const Vec3d& n, double x1,
+                              int generation) {
+  if (volume <= 0.0) return;
+  if (generation > p_.maxGenerations) {
+    st_.discarded += volume;
+    ++st_.discardedPackages;
+    return;
+  }
+  // Split into slideSplit packages no smaller than minSlideRadius; a rest smaller than one
+  // minimum package still travels as one, carrying less volume (no volume is dropped).
+  const int count = int(std::clamp(std::floor(volume / vMin_), 1.0, double(p_.slideSplit)));
+  const double v = volume / count;
+  const double r = std::max(p_.minSlideRadius, std::cbrt(3.0 * v / (4.0 * kPi)));
+  Vec3d e1, e2;
+  planeBasis(n, e1, e2);
+  for (int c = 0; c < count; ++c) {
+    const uint32_t id = uint32_t(pk_.size());
+    pk_.emplace_back();
+    Package& pk = pk_.back();
+    pk.id = id;
+    pk.rng = Rng(p_.seed, p_.stage, id);
+    drawFlyerProperties(model_, pk.rng, pk.f);
+    const double ang = pk.rng.uniform(0.0, 2.0 * kPi);
+    // On the collision plane at distance x1 from the impact (§3.5.2), half a voxel out.
+    pk.f.x = impact + (e1 * std::cos(ang) + e2 * std::sin(ang)) * x1 + n * (0.5 * s_.dx_);
+    pk.f.u = Vec3d(0.0);
+    pk.volume = v;
+    pk.radius = r;
+    pk.generation = generation;
+    pk.sliding = true;
+    queue_.push_back(id);
+    ++st_.slidePackages;
+  }
+}
+
+void StageRunner::resolve(Package& pk, Event& ev) {
+  if (ev.released) ++st_.released;
+  if (trace_)
+    for (const Vec3d& x : ev.path) {
+      s_.trace_.slidePaths.push_back(x);
+      s_.trace_.slidePathIds.push_back(pk.id);
+    }
+  switch (ev.kind) {
+    case EventKind::kLeft:
+      st_.left += pk.volume;
+      ++done_;
+      if (trace_) s_.trace_.left.push_back(ev.impact);
+      break;
+    case EventKind::kDiscard:
+      st_.discarded += pk.volume;
+      ++st_.discardedPackages;
+      ++done_;
+      break;
+    case EventKind::kDeposit:
+      ev.deposit.package = pk.id;
+      ev.deposit.generation = pk.generation;
+      buffer_.push_back(ev.deposit);
+      ++st_.collisions;
+      ++done_;
+      break;
+    case EventKind::kSplit:
+      if (ev.verdict == CollisionVerdict::kCancelled)
+        ++st_.cancelled;
+      else
+        ++st_.unstable;
+      ++done_;
+      spawnSlides(pk.volume, ev.impact, ev.normal, pk.radius, pk.generation + 1);
+      break;
+  }
+}
+
+void StageRunner::flush() {
+  if (buffer_.empty()) return;
+  UpdateRecord rec;
+  const auto t0 = Clock::now();
+  const size_t written0 = updater_->writtenVoxels();
+  std::vector<double> rest(buffer_.size());
+  double gained = 0.0;
+  for (size_t i = 0; i < buffer_.size(); ++i) {
+    const double g = updater_->apply(buffer_[i]);
+    gained += g;
+    rest[i] = buffer_[i].volume - g;
+    if (trace_) {
+      s_.trace_.deposits.push_back(buffer_[i].impact);
+      s_.trace_.depositVolumes.push_back(g);
+    }
+  }
+  rec.writeSeconds = since(t0);
+  const auto t1 = Clock::now();
+  const double dr = updater_->renormalize();
+  rec.renormSeconds = since(t1);
+  gained += dr;
+  st_.deposited += gained;
+  // Exact bookkeeping: what the level set did not gain goes back out as slide packages.
+  // Over-gains (discretisation) and the renormalisation change are taken off the rests.
+  double pos = 0.0, neg = 0.0;
+  for (double r : rest) (r > 0.0 ? pos : neg) += r;
+  double avail = pos + neg - dr - debt_;
+  double scale = 0.0;
+  if (avail >= 0.0) {
+    scale = pos > 0.0 ? avail / pos : 0.0;
+    debt_ = 0.0;
+  } else {
+    debt_ = -avail;
+  }
+  for (size_t i = 0; i < buffer_.size(); ++i) {
+    if (rest[i] <= 0.0) continue;
+    const double v = rest[i] * scale;
+    const Deposit& d = buffer_[i];
+    if (v < 0.05 * vMin_) {  // discretisation crumbs: pool them
+      smallPool_ += v;
+      smallAt_ = d.impact;
+      smallN_ = d.normal;
+      if (smallPool_ >= 0.25 * vMin_) {
+        spawnSlides(smallPool_, smallAt_, smallN_, d.radius, d.generation + 1);
+        smallPool_ = 0.0;
+      }
+      continue;
+    }
+    spawnSlides(v, d.impact, d.normal, d.radius, d.generation + 1);
+  }
+  rec.collisions = buffer_.size();
+  rec.writtenVoxels = updater_->writtenVoxels() - written0;
+  rec.renormalizedVoxels = updater_->renormalizedVoxels();
+  rec.packagesSoFar = st_.packages;
+  rec.gained = gained;
+  s_.updateLog_.push_back(rec);
+  st_.updateSeconds += rec.writeSeconds + rec.renormSeconds;
+  ++st_.updates;
+  buffer_.clear();
+}
+
+void StageRunner::report(bool force) {
+  if (!progress_) return;
+  if (!force && since(lastReport_) < 0.5) return;
+  lastReport_ = Clock::now();
+  Progress pr;
+  pr.packagesDone = done_;
+  pr.packagesTotal = nEmit_;
+  pr.packagesEmitted = emitted_;
+  pr.slidePackages = st_.slidePackages;
+  pr.collisions = st_.collisions;
+  pr.updates = st_.updates;
+  pr.deposited = st_.deposited;
+  pr.seconds = since(t0_);
+  if (!progress_(pr)) throw Interrupted("run_stage interrupted");
+}
+
+StageStats StageRunner::run() {
+  t0_ = lastReport_ = Clock::now();
+  const double dx = s_.dx_;
+  p_.validate(dx);
+  if (s_.objects_.empty()) throw std::invalid_argument("run_stage: the scene has no objects");
+  w_ = s_.halfWidth_ * dx;
+  beta_ = (s_.halfWidth_ - 1.0) * dx;
+  model_ =
+      MotionModel::make(p_.temperature, vec(p_.gravity), p_.airDensity, beta_, p_.liftRadiusMax);
+  down_ = model_.gravity.unitSafe();
+  const double aor = thetaAorDeg(p_.temperature);
+  st_.thetaAorDeg = aor;
+  flying_.thetaAorRad = slidingSet_.thetaAorRad = aor * kPi / 180.0;
+  flying_.gravity = slidingSet_.gravity = model_.gravity;
+  slidingSet_.minFraction = p_.slideDepositFraction;
+  vPkg_ = 4.0 / 3.0 * kPi * std::pow(p_.packageRadius, 3);
+  vMin_ = 4.0 / 3.0 * kPi * std::pow(p_.minSlideRadius, 3);
+  nEmit_ = p_.volume > 0.0 ? uint64_t(std::ceil(p_.volume / vPkg_ - 1e-9)) : 0;
+  if (nEmit_ > 50000000) throw std::invalid_argument("run_stage: more than 5e7 packages");
+  st_.emitted = nEmit_ > 0 ? p_.volume : 0.0;
+  if (p_.domainMin) {
+    lo_ = vec(*p_.domainMin);
+    hi_ = vec(*p_.domainMax);
+  } else {
+    Vec3d a, b;
+    s_.bounds(a, b);
+    const Vec3d o = vec(p_.sourceOrigin), u = vec(p_.sourceU), v = vec(p_.sourceV);
+    for (const Vec3d& c : {o, o + u, o + v, o + u + v}) {
+      a = openvdb::math::minComponent(a, c);
+      b = openvdb::math::maxComponent(b, c);
+    }
+    const Vec3d pad(0.5 + 2.0 * p_.liftRadiusMax + 2.0 * w_);
+    lo_ = a - pad;
+    hi_ = b + pad;
+  }
+  s_.trace_.clear();
+  s_.updateLog_.clear();
+  const double before = s_.snowVolume();
+  std::vector<FloatGrid*> snows;
+  std::vector<const FloatGrid*> csnows;
+  for (auto& o : s_.objects_) {
+    snows.push_back(o.snow.get());
+    csnows.push_back(o.snow.get());
+  }
+  updater_ = std::make_unique<LocalLevelSetUpdater>(snows, dx, s_.halfWidth_);
+  pk_.reserve(size_t(std::min<uint64_t>(nEmit_ * 2 + 16, 1 << 24)));
+
+  const int threads = p_.threads > 0 ? p_.threads : tbb::task_arena::automatic;
+  tbb::task_arena arena(threads);
+  const size_t batchSize = size_t(p_.updateEvery);
+  std::vector<uint32_t> batch;
+  std::vector<Event> events;
+  while (true) {
+    batch.clear();
+    while (batch.size() < batchSize && !queue_.empty()) {
+      batch.push_back(queue_.front());
+      queue_.pop_front();
+    }
+    while (batch.size() < batchSize && emitted_ < nEmit_) {
+      const uint32_t id = uint32_t(pk_.size());
+      pk_.emplace_back();
+      emit(pk_.back(), id);
+      ++emitted_;
+      ++st_.packages;
+      batch.push_back(id);
+    }
+    if (batch.empty()) {
+      flush();
+      if (!queue_.empty()) continue;
+      if (smallPool_ > 0.0) {
+        if (smallPool_ >= 1e-3 * vMin_)
+          spawnSlides(smallPool_, smallAt_, smallN_, p_.minSlideRadius, 1);
+        else
+          st_.discarded += smallPool_;
+        smallPool_ = 0.0;
+        if (!queue_.empty()) continue;
+      }
+      break;
+    }
+    events.assign(batch.size(), Event());
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, batch.size(), 4),
+                        [&](const tbb::blocked_range<size_t>& r) {
+                          UnionField field(csnows, dx);
+                          for (size_t i = r.begin(); i < r.end(); ++i)
+                            advance(pk_[batch[i]], field, events[i]);
+                        });
+    });
+    for (size_t i = 0; i < batch.size(); ++i) resolve(pk_[batch[i]], events[i]);
+    if (buffer_.size() >= batchSize) flush();
+    report(false);
+  }
+  // A remaining over-gain debt is volume the grid created: book it against discarded.
+  st_.discarded -= debt_;
+  st_.inFlight = st_.sliding = 0.0;
+  st_.levelSet = s_.snowVolume() - before;
+  st_.maxSlopeDeg = s_.maxSlopeDeg();
+  st_.voxels = s_.voxelCount();
+  st_.seconds = since(t0_);
+  report(true);
+  return st_;
+}
+
+StageStats Scene::runStage(const Wind& wind, const StageParams& params, const ProgressFn& progress,
+                           bool trace) {
+  StageRunner runner(*this, wind, params, progress, trace);
+  return runner.run();
+}
+
+}  // namespace snow
