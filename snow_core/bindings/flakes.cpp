@@ -1,19 +1,20 @@
 // Python bindings of the snowflake system (snow_core/flakes.h), hooked into module.cpp.
+#include "snow_core/flakes.h"
+
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
-#include "snow_core/flakes.h"
 #include "snow_core/physics.h"
 #include "snow_core/scene.h"
 
@@ -57,8 +58,7 @@ FlakeSystem fromScene(const snow::Scene& scene, const snow::FlakeParams& p, size
   static std::atomic<uint64_t> serial{0};
   const std::filesystem::path path =
       std::filesystem::temp_directory_path() /
-      ("snowdrift_flakes_" + std::to_string(::getpid()) + "_" + std::to_string(serial++) +
-       ".vdb");
+      ("snowdrift_flakes_" + std::to_string(::getpid()) + "_" + std::to_string(serial++) + ".vdb");
   scene.save(path.string());
   try {
     FlakeSystem s = FlakeSystem::fromFile(path.string(), p, count, seed);
@@ -159,79 +159,92 @@ void bindFlakes(nb::module_& m) {
           },
           "points"_a, "Union snow level set the flakes collide with (trilinear) at points (N,3).")
       .def_prop_ro("count", &FlakeSystem::size)
-      .def_prop_ro("positions",
-                   [](const FlakeSystem& s) {
-                     return perFlake3(s, [](const snow::Flake& f) { return f.f.x; });
-                   },
-                   "(N,3) float64 [m]")
-      .def_prop_ro("velocities",
-                   [](const FlakeSystem& s) {
-                     return perFlake3(s, [](const snow::Flake& f) { return f.f.u; });
-                   },
-                   "(N,3) flake velocity u_snowflake (without the lift velocity) [m/s]")
-      .def_prop_ro("axes",
-                   [](const FlakeSystem& s) {
-                     return perFlake3(s, [](const snow::Flake& f) { return f.axis; });
-                   },
-                   "(N,3) unit rotation axes")
-      .def_prop_ro("angles",
-                   [](const FlakeSystem& s) {
-                     return perFlake(s, [](const snow::Flake& f) { return f.f.angle; });
-                   },
-                   "(N,) rotation angle theta of eq. 3.10 [rad]")
-      .def_prop_ro("orientations",
-                   [](const FlakeSystem& s) {
-                     std::vector<double> out(4 * s.size());
-                     for (size_t i = 0; i < s.size(); ++i) {
-                       const auto q = s.orientation(i);
-                       for (int a = 0; a < 4; ++a) out[4 * i + a] = q[a];
-                     }
-                     return owned(std::move(out), {s.size(), 4});
-                   },
-                   "(N,4) unit quaternions (w, x, y, z): angle about axis")
-      .def_prop_ro("radii",
-                   [](const FlakeSystem& s) {
-                     return perFlake(s, [](const snow::Flake& f) { return f.radius; });
-                   },
-                   "(N,) flake radius [m] (eq. 3.1 with spread)")
-      .def_prop_ro("scales",
-                   [](const FlakeSystem& s) {
-                     const double r = s.meanRadius();
-                     return perFlake(s, [r](const snow::Flake& f) { return f.radius / r; });
-                   },
-                   "(N,) radius / mean_radius: the scale of a template mesh of the mean radius")
-      .def_prop_ro("densities",
-                   [](const FlakeSystem& s) {
-                     return perFlake(s, [](const snow::Flake& f) { return f.density; });
-                   },
-                   "(N,) flake density [kg/m^3] (eq. 3.2 with the flake's radius)")
-      .def_prop_ro("u_max",
-                   [](const FlakeSystem& s) {
-                     return perFlake(s, [](const snow::Flake& f) { return f.f.uMax; });
-                   },
-                   "(N,) terminal-velocity parameter u_max of eq. 3.5 [m/s]")
-      .def_prop_ro("terminal_speeds",
-                   [](const FlakeSystem& s) {
-                     snow::MotionModel m = s.model();
-                     return perFlake(s, [&m](const snow::Flake& f) {
-                       m.snowDensity = f.density;
-                       return m.terminalSpeed(f.f.uMax);
-                     });
-                   },
-                   "(N,) still-air terminal speed u_max sqrt(1 - rho_air/rho) [m/s]")
-      .def_prop_ro("template_ids",
-                   [](const FlakeSystem& s) {
-                     const auto& fl = s.flakes();
-                     std::vector<int32_t> out(fl.size());
-                     for (size_t i = 0; i < fl.size(); ++i) out[i] = int32_t(fl[i].templateId);
-                     return owned(std::move(out), {fl.size()});
-                   },
-                   "(N,) int32 template mesh index")
+      .def_prop_ro(
+          "positions",
+          [](const FlakeSystem& s) {
+            return perFlake3(s, [](const snow::Flake& f) { return f.f.x; });
+          },
+          nb::rv_policy::move, "(N,3) float64 [m]")
+      .def_prop_ro(
+          "velocities",
+          [](const FlakeSystem& s) {
+            return perFlake3(s, [](const snow::Flake& f) { return f.f.u; });
+          },
+          nb::rv_policy::move, "(N,3) flake velocity u_snowflake (without the lift velocity) [m/s]")
+      .def_prop_ro(
+          "axes",
+          [](const FlakeSystem& s) {
+            return perFlake3(s, [](const snow::Flake& f) { return f.axis; });
+          },
+          nb::rv_policy::move, "(N,3) unit rotation axes")
+      .def_prop_ro(
+          "angles",
+          [](const FlakeSystem& s) {
+            return perFlake(s, [](const snow::Flake& f) { return f.f.angle; });
+          },
+          nb::rv_policy::move, "(N,) rotation angle theta of eq. 3.10 [rad]")
+      .def_prop_ro(
+          "orientations",
+          [](const FlakeSystem& s) {
+            std::vector<double> out(4 * s.size());
+            for (size_t i = 0; i < s.size(); ++i) {
+              const auto q = s.orientation(i);
+              for (int a = 0; a < 4; ++a) out[4 * i + a] = q[a];
+            }
+            return owned(std::move(out), {s.size(), 4});
+          },
+          nb::rv_policy::move, "(N,4) unit quaternions (w, x, y, z): angle about axis")
+      .def_prop_ro(
+          "radii",
+          [](const FlakeSystem& s) {
+            return perFlake(s, [](const snow::Flake& f) { return f.radius; });
+          },
+          nb::rv_policy::move, "(N,) flake radius [m] (eq. 3.1 with spread)")
+      .def_prop_ro(
+          "scales",
+          [](const FlakeSystem& s) {
+            const double r = s.meanRadius();
+            return perFlake(s, [r](const snow::Flake& f) { return f.radius / r; });
+          },
+          nb::rv_policy::move,
+          "(N,) radius / mean_radius: the scale of a template mesh of the mean radius")
+      .def_prop_ro(
+          "densities",
+          [](const FlakeSystem& s) {
+            return perFlake(s, [](const snow::Flake& f) { return f.density; });
+          },
+          nb::rv_policy::move, "(N,) flake density [kg/m^3] (eq. 3.2 with the flake's radius)")
+      .def_prop_ro(
+          "u_max",
+          [](const FlakeSystem& s) {
+            return perFlake(s, [](const snow::Flake& f) { return f.f.uMax; });
+          },
+          nb::rv_policy::move, "(N,) terminal-velocity parameter u_max of eq. 3.5 [m/s]")
+      .def_prop_ro(
+          "terminal_speeds",
+          [](const FlakeSystem& s) {
+            snow::MotionModel m = s.model();
+            return perFlake(s, [&m](const snow::Flake& f) {
+              m.snowDensity = f.density;
+              return m.terminalSpeed(f.f.uMax);
+            });
+          },
+          nb::rv_policy::move, "(N,) still-air terminal speed u_max sqrt(1 - rho_air/rho) [m/s]")
+      .def_prop_ro(
+          "template_ids",
+          [](const FlakeSystem& s) {
+            const auto& fl = s.flakes();
+            std::vector<int32_t> out(fl.size());
+            for (size_t i = 0; i < fl.size(); ++i) out[i] = int32_t(fl[i].templateId);
+            return owned(std::move(out), {fl.size()});
+          },
+          nb::rv_policy::move, "(N,) int32 template mesh index")
       .def_prop_ro("mean_radius", &FlakeSystem::meanRadius, "eq. 3.1 radius [m]")
       .def_prop_ro("voxel_size", &FlakeSystem::voxelSize)
       .def_prop_ro("beta", &FlakeSystem::beta, "(half_width - 1) voxel sizes [m]")
-      .def_prop_ro("max_step", [](const FlakeSystem& s) { return s.model().maxDistance; },
-                   "d_max = 0.9 * 2 * beta of eq. 3.18 [m]")
+      .def_prop_ro(
+          "max_step", [](const FlakeSystem& s) { return s.model().maxDistance; },
+          "d_max = 0.9 * 2 * beta of eq. 3.18 [m]")
       .def_prop_ro("domain_min",
                    [](const FlakeSystem& s) {
                      const Vec3d v = s.domainMin();
@@ -242,12 +255,14 @@ void bindFlakes(nb::module_& m) {
                      const Vec3d v = s.domainMax();
                      return std::array<double, 3>{v.x(), v.y(), v.z()};
                    })
-      .def_prop_ro("frame", [](const FlakeSystem& s) { return s.counters().frames; },
-                   "frames stepped so far")
-      .def_prop_ro("time", [](const FlakeSystem& s) { return s.counters().time; },
-                   "simulated time [s]")
-      .def_prop_ro("respawned", [](const FlakeSystem& s) { return s.counters().respawned; },
-                   "flakes spawned anew on the source since construction")
+      .def_prop_ro(
+          "frame", [](const FlakeSystem& s) { return s.counters().frames; },
+          "frames stepped so far")
+      .def_prop_ro(
+          "time", [](const FlakeSystem& s) { return s.counters().time; }, "simulated time [s]")
+      .def_prop_ro(
+          "respawned", [](const FlakeSystem& s) { return s.counters().respawned; },
+          "flakes spawned anew on the source since construction")
       .def_prop_ro(
           "counters",
           [](const FlakeSystem& s) {

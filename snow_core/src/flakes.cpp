@@ -207,7 +207,15 @@ bool FlakeSystem::spawn(Flake& fl, Rng& rng, UnionField& field, const Wind& wind
         tMax = first ? t : std::min(tMax, t);
         first = false;
       }
-      x += down_ * (std::max(tMax, 0.0) * rng.uniform());
+      // ... and that the fall from the source reaches before the first surface (sphere
+      // tracing: |phi| is a lower bound of the distance, inside the band and outside it).
+      double t = 0.0;
+      while (t < tMax) {
+        const double phi = field.phi(x + down_ * t);
+        if (!(phi > 0.0)) break;
+        t += std::max(phi, 0.5 * dx_);
+      }
+      x += down_ * (std::min(t, std::max(tMax, 0.0)) * rng.uniform());
     }
     if (!inDomain(x)) continue;
     const double phi = field.phi(x);

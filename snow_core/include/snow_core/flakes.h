@@ -55,7 +55,8 @@ struct FlakeParams {
   double liftRadiusMax = 0.2;        ///< R of eq. 3.6 drawn in [0, this] [m]
   bool turbulentDispersion = false;  ///< random walk from the wind's k (motion.h)
   /// Start with the flakes spread over the column below the source rectangle (down to the
-  /// domain bottom) instead of all on the rectangle, so frame 0 already shows falling snow.
+  /// first surface or the domain's bottom, along gravity) instead of all on the rectangle, so
+  /// frame 0 already shows falling snow.
   bool prefill = true;
   int templates = 256;            ///< template meshes to pick from: ids in [0, templates)
   int threads = 0;                ///< 0: all cores
