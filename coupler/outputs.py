@@ -84,23 +84,6 @@ def depth_image(
     return image
 
 
-def wind_image(
-    velocity: np.ndarray,
-    fluid_mask: np.ndarray,
-    origin: tuple[float, float, float],
-    spacing: float,
-    k: np.ndarray | None = None,
-) -> pv.ImageData:
-    """The sampled wind as ImageData: point data ``U`` (3), ``fluid`` and optionally ``k``."""
-    nx, ny, nz, _ = velocity.shape
-    image = pv.ImageData(dimensions=(nx, ny, nz), spacing=(spacing,) * 3, origin=origin)
-    image.point_data["U"] = velocity.reshape(-1, 3, order="F")
-    image.point_data["fluid"] = fluid_mask.ravel(order="F")
-    if k is not None:
-        image.point_data["k"] = k.ravel(order="F")
-    return image
-
-
 def write_mesh(mesh: pv.DataSet, path: Path) -> None:
     """Write a VTK XML or PLY file atomically (the suffix picks the format)."""
     with atomic_path(path) as tmp:

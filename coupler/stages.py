@@ -35,12 +35,14 @@ from coupler.outputs import (
     depth_image,
     read_stats,
     surface_mesh,
-    wind_image,
     write_json,
     write_mesh,
     write_series,
 )
+from coupler.remesh import surface_moved
 from coupler.surfaces import TRI_SURFACE_DIR, load_closed_surface
+from coupler.wind_case import WindCase
+from coupler.wind_sample import SampledWind, read_wind_vti, write_wind_vti
 
 log = logging.getLogger("snowdrift")
 
@@ -57,18 +59,6 @@ class Box:
 
     def intersect(self, other: Box) -> Box:
         return Box(np.maximum(self.lo, other.lo), np.minimum(self.hi, other.hi))
-
-
-@dataclass
-class SampledWind:
-    """The wind the core used in a stage: grid arrays plus where they came from."""
-
-    velocity: np.ndarray  # float32 (nx, ny, nz, 3)
-    fluid_mask: np.ndarray  # uint8 (nx, ny, nz)
-    origin: tuple[float, float, float]
-    spacing: float
-    k: np.ndarray | None = None
-    solved_at: int = 0  # stage whose CFD solve produced it
 
 
 @dataclass
@@ -145,21 +135,10 @@ def core_wind(wind: Wind, sampled: SampledWind | None) -> snow_core.Wind:
         **common,
         velocity=sampled.velocity,
         origin=sampled.origin,
-        spacing=sampled.spacing,
+        spacing=float(sampled.spacing[0]),
         fluid_mask=sampled.fluid_mask,
         k=sampled.k,
     )
-
-
-def read_wind_vti(path: Path, solved_at: int) -> SampledWind:
-    image = pv.read(path)
-    nx, ny, nz = image.dimensions
-    velocity = np.asarray(image.point_data["U"], dtype=np.float32).reshape(nx, ny, nz, 3, order="F")
-    mask = np.asarray(image.point_data["fluid"], dtype=np.uint8).reshape(nx, ny, nz, order="F")
-    k = None
-    if "k" in image.point_data:
-        k = np.asarray(image.point_data["k"], dtype=np.float32).reshape(nx, ny, nz, order="F")
-    return SampledWind(velocity, mask, tuple(image.origin), float(image.spacing[0]), k, solved_at)
 
 
 class StageLoop:
@@ -178,6 +157,7 @@ class StageLoop:
         self.initial_snow_volume = 0.0
         self.wind_case = None
         self.last_wind: SampledWind | None = None
+        self.last_wind_stage = 0  # the stage whose CFD solve produced last_wind
         self.last_solve_points: np.ndarray | None = None
         self.last_solve_wind: Wind | None = None
         self.stats: dict[str, Any] = {"case": self.case_dir.name, "stages": []}
@@ -189,11 +169,17 @@ class StageLoop:
             np.array([self.scene_box.lo[0], self.scene_box.lo[1], self.scene_box.lo[2]]),
             np.array([self.scene_box.hi[0], self.scene_box.hi[1], reach.hi[2] + 5.0]),
         )
-        if any(w.enabled for w in self._stage_winds()):
-            from coupler.wind_case import WindCase
-
+        winds = self._stage_winds()
+        if any(w.enabled for w in winds):
+            if len({(w.speed, w.direction) for w in winds}) > 1:
+                raise RunError(
+                    f"{self.case_dir}: snowfall.windSchedule changes the wind between stages, "
+                    "which the CFD driver cannot do yet (issue #8); remove windSchedule or use "
+                    "wind.solver none"
+                )
             self.wind_case = WindCase(self.case_dir, self.props.wind, np=np_ranks)
-            self.wind_case.prepare(tuple(lo), tuple(hi))
+            # Convention of every scene: the ground's top face is z = 0.
+            self.wind_case.prepare(tuple(lo), tuple(hi), ground_level=0.0)
 
     def _stage_winds(self) -> list[Wind]:
         return [self.props.wind_for_stage(k) for k in range(self.props.snowfall.stages)]
@@ -217,7 +203,8 @@ class StageLoop:
             solved_at = stats["stages"][last]["windStage"]
             wind_file = stage_dir(self.case_dir, last) / "wind.vti"
             if wind_file.is_file():
-                self.last_wind = read_wind_vti(wind_file, solved_at)
+                self.last_wind = read_wind_vti(wind_file)
+                self.last_wind_stage = solved_at
                 self.last_solve_wind = self.props.wind_for_stage(solved_at)
                 self.last_solve_points = self._surface_before(solved_at)
             log.info("resuming after stage %d of %d", last, self.props.snowfall.stages)
@@ -239,8 +226,18 @@ class StageLoop:
                     shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
                 elif entry.name.startswith("stage_") and int(entry.name[6:]) >= done:
                     shutil.rmtree(entry)
-        if self.wind_case is not None:
-            self.wind_case.discard_after(done)
+        # OpenFOAM times are stage + 1; a killed solve leaves only its work folder.
+        for entry in self.case_dir.iterdir():
+            name = entry.name
+            stale_time = name.isdigit() and int(name) > done
+            stale_tmp = name.startswith(".") and name.endswith(".tmp")
+            if entry.is_dir() and (stale_time or stale_tmp):
+                shutil.rmtree(entry)
+        work = self.case_dir / "wind"
+        if work.is_dir():
+            for entry in work.glob("stage_*"):
+                if int(entry.name[6:]) >= done:
+                    shutil.rmtree(entry)
 
     # --- one stage ----------------------------------------------------------------------
 
@@ -266,8 +263,6 @@ class StageLoop:
         info: dict[str, Any] = {"remeshed": False, "reason": "no wind", "surfaceMoved": 0.0}
         if not wind.enabled:
             return None, info
-        from coupler.wind_case import surface_moved
-
         if self.last_wind is None or self.last_solve_points is None:
             reason = "first solve"
         elif wind != self.last_solve_wind:
@@ -279,17 +274,16 @@ class StageLoop:
             reason = f"surface moved {moved:.3g} m > {limit:.3g} m" if moved > limit else ""
             if not reason:
                 info["reason"] = f"surface moved {moved:.3g} m ≤ {limit:.3g} m: wind reused"
+                self.wind_case.reuse(stage)  # ParaView still sees one time per stage
                 return self.last_wind, info
-        if wind != self.props.wind:
-            self.wind_case.set_wind(wind)
         with timer.phase("cfd"):
             solve = self.wind_case.solve(self.case_dir / SNOW_SURFACE, stage)
         timer.seconds["mesh"] += solve.seconds_mesh
         timer.seconds["cfd"] -= solve.seconds_mesh
         with timer.phase("sample"):
             origin, spacing, shape = self._sample_grid()
-            s = self.wind_case.sample(stage, origin, spacing, shape)
-        self.last_wind = SampledWind(s.velocity, s.fluid_mask, origin, spacing, s.k, stage)
+            self.last_wind = self.wind_case.sample(stage, origin, spacing, shape)
+        self.last_wind_stage = stage
         self.last_solve_points = points
         self.last_solve_wind = wind
         info.update(remeshed=True, reason=reason, cells=solve.cells, iterations=solve.iterations)
@@ -298,9 +292,10 @@ class StageLoop:
     def run_stage(self, stage: int, bar: tqdm | None) -> dict[str, Any]:
         timer = StageTimer()
         before = self.scene.snow_volume()
-        with timer.phase("mesh"):
-            points, triangles = self.scene.mesh_surface(self._cfd_voxel())
-            if self.wind_case is not None:
+        points = None
+        if self.wind_case is not None:  # only the CFD needs the union surface
+            with timer.phase("mesh"):
+                points, triangles = self.scene.mesh_surface(self._cfd_voxel())
                 path = self.case_dir / SNOW_SURFACE
                 path.parent.mkdir(parents=True, exist_ok=True)
                 write_mesh(surface_mesh(points, triangles), path)
@@ -352,7 +347,7 @@ class StageLoop:
             "updates": core["updates"],
             "remeshed": wind_info["remeshed"],
             "windReason": wind_info["reason"],
-            "windStage": self.last_wind.solved_at if self.last_wind is not None else stage,
+            "windStage": self.last_wind_stage if self.last_wind is not None else stage,
             "cells": wind_info.get("cells", 0),
             "voxels": core["voxels"],
             "seconds": {k: round(v, 3) for k, v in timer.seconds.items()},
@@ -375,16 +370,7 @@ class StageLoop:
             write_mesh(surface, tmp / "surface.vtp")
             write_mesh(surface, tmp / "surface.ply")
             if sampled is not None:
-                write_mesh(
-                    wind_image(
-                        sampled.velocity,
-                        sampled.fluid_mask,
-                        sampled.origin,
-                        sampled.spacing,
-                        sampled.k,
-                    ),
-                    tmp / "wind.vti",
-                )
+                write_wind_vti(sampled, tmp / "wind.vti")
             if self.trace:
                 write_mesh(self._trace_mesh(), tmp / "packages.vtp")
 

@@ -17,10 +17,10 @@ from coupler.stages import run_case
 
 STILL_AIR = {
     "snowfall.stages": 3,
-    "snowfall.depth": 0.1,
-    "levelSet.voxelSize": 0.02,
-    "packages.radius": 0.04,
-    "packages.minSlideRadius": 0.03,
+    "snowfall.depth": 0.05,
+    "levelSet.voxelSize": 0.03,
+    "packages.radius": 0.06,
+    "packages.minSlideRadius": 0.04,
 }
 
 
