@@ -21,19 +21,19 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
+import snow_core
+
 LAYER_RADIUS = 1.0e-3  # [m] r_layer: constant for all layers
-WET_ABOVE_C = -1.0  # thesis §3.3.1: C_wet above −1 °C
 
 
 def flake_radius(temperature: float) -> float:
-    """Eq. 3.1 (Aagaard & Lerche after Jung 2000): mean flake radius [m]."""
-    if temperature <= -0.061:
-        return 0.0075 * abs(temperature) ** -0.35
-    return 0.02
+    """Eq. 3.1 (Aagaard & Lerche after Jung 2000): mean flake radius [m], from snow_core."""
+    return float(snow_core.flake_radius(temperature))
 
 
 def triangles_per_layer(temperature: float) -> int:
-    return 40 if temperature > WET_ABOVE_C else 10
+    """10 triangles per layer for dry snow, 40 for wet (snow_core.is_dry_snow: below −1 °C)."""
+    return 10 if snow_core.is_dry_snow(temperature) else 40
 
 
 @dataclass(frozen=True)

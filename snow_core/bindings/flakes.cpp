@@ -99,6 +99,8 @@ void bindFlakes(nb::module_& m) {
               "random walk from the wind's k (as run_stage's option)")
       .def_rw("prefill", &P::prefill,
               "start with the flakes spread over the column below the source rectangle")
+      .def_rw("start_at_rest", &P::startAtRest,
+              "new flakes start at rest (default: at terminal speed in the local wind)")
       .def_rw("templates", &P::templates, "template ids are drawn in [0, templates)")
       .def_rw("threads", &P::threads, "0 = all cores")
       .def_rw("max_steps_per_frame", &P::maxStepsPerFrame)

@@ -223,7 +223,7 @@ bool FlakeSystem::spawn(Flake& fl, Rng& rng, UnionField& field, const Wind& wind
     n.f.x = x;
     n.phi = phi;
     // Enter at equilibrium with the local wind: falling at terminal speed (as packages do).
-    n.f.u = wind.velocity(x) + down_ * m.terminalSpeed(n.f.uMax);
+    n.f.u = params_.startAtRest ? Vec3d(0.0) : wind.velocity(x) + down_ * m.terminalSpeed(n.f.uMax);
     fl = n;
     return true;
   }

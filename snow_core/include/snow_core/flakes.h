@@ -58,6 +58,8 @@ struct FlakeParams {
   /// first surface or the domain's bottom, along gravity) instead of all on the rectangle, so
   /// frame 0 already shows falling snow.
   bool prefill = true;
+  /// New flakes start at rest instead of falling at terminal speed in the local wind.
+  bool startAtRest = false;
   int templates = 256;            ///< template meshes to pick from: ids in [0, templates)
   int threads = 0;                ///< 0: all cores
   int maxStepsPerFrame = 100000;  ///< safety bound per flake and frame

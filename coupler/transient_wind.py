@@ -1,0 +1,252 @@
+"""Transient wind for snowflake animations: pisoFoam on the final snow surface, one field a frame.
+
+The thesis (§3.2.2, §4.4) advects snowflakes in a dynamic wind so they swirl behind buildings.
+Here the final snow surface is meshed with snappyHexMesh exactly as a stage is (same
+background box, same dictionaries, :class:`coupler.wind_case.WindCase`), the last stage's
+steady wind is mapped on as the initial field, and pisoFoam runs with a time step that
+divides the frame interval, writing once per frame (``writeControl adjustableRunTime``,
+``writeInterval 1/fps``). The solver runs in the background while :meth:`TransientWind.frames`
+samples each written time onto the flakes' Cartesian grid and deletes it, so disk and memory
+stay flat in the number of frames.
+
+Usage::
+
+    tw = TransientWind(case_dir, props.wind, np=1)
+    info = tw.prepare(surface_stl, scene_lo, scene_hi, frames=300, fps=30.0)
+    for sampled in tw.frames(origin, spacing, shape):   # one SampledWind per frame, in order
+        ...
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from foamlib import FoamFile
+
+from coupler.config import Wind
+from coupler.foam_run import DivergenceWatch, FoamError, check_mesh, run_app
+from coupler.wind_case import WindCase, _is_time
+from coupler.wind_sample import SampledWind, sample_wind
+
+WORK_DIR = "flakes/wind"
+
+
+@dataclass
+class TransientInfo:
+    """What :meth:`TransientWind.prepare` set up."""
+
+    cells: int
+    delta_t: float  # [s], divides 1/fps
+    steps_per_frame: int
+    spinup_frames: int  # frames of flow computed before the first animation frame
+    warm_start: str | None  # case-root time mapped on as the initial field (None: log law)
+    seconds_mesh: float
+    work: Path
+
+
+class _Stop:
+    """A run_app watch: divergence checks, plus a stop request from the consumer."""
+
+    def __init__(self, divergence: DivergenceWatch) -> None:
+        self.divergence = divergence
+        self.requested = False
+
+    def __call__(self, line: str) -> str | None:
+        if self.requested:
+            return "stopped by snowdrift flakes"
+        return self.divergence(line)
+
+
+class TransientWind:
+    """pisoFoam on a snow surface in ``CASE/flakes/wind``, streamed frame by frame."""
+
+    def __init__(self, case_dir: Path, wind: Wind, np: int = 1) -> None:
+        if not wind.enabled:
+            raise ValueError("TransientWind needs a wind (solver not 'none', speed > 0)")
+        self.case_dir = Path(case_dir)
+        self.wind = replace(wind, solver="pisoFoam")
+        self.np = int(np)
+        self.case = WindCase(self.case_dir, self.wind, np=self.np)
+        self.work = self.case_dir / WORK_DIR
+        self.info: TransientInfo | None = None
+        self.seconds_cfd = 0.0
+        self._frames = 0
+        self._fps = 0.0
+
+    def prepare(
+        self,
+        surface_stl: Path,
+        scene_lo: tuple[float, float, float],
+        scene_hi: tuple[float, float, float],
+        frames: int,
+        fps: float,
+        spinup: float = 0.0,
+    ) -> TransientInfo:
+        """Background box (as the stage loop sized it), snappyHexMesh, initial fields, controlDict.
+
+        ``scene_lo``/``scene_hi`` must be the bounds the stage loop used (the solids'), so
+        the background mesh matches the stages' and their last wind maps on consistently.
+        Raises FoamError naming the failed step.
+        """
+        if frames < 1 or not fps > 0:
+            raise ValueError("frames must be >= 1 and fps > 0")
+        wc = self.case
+        published = wc.published_times() if (self.case_dir / "constant").is_dir() else []
+        wc.prepare(scene_lo, scene_hi)
+        t0 = time.perf_counter()
+        work = self.work
+        location = wc.location_in_mesh or wc.default_location_in_mesh()
+        wc._check_surface(surface_stl, work)
+        wc._check_location(surface_stl, location, work)
+        wc._make_work_case(work, surface_stl, location)
+        run_app(work, "surfaceFeatureExtract")
+        run_app(work, "snappyHexMesh", ["-overwrite"])
+        mesh_dir = work / "constant" / "polyMesh"
+        for leftover in mesh_dir.glob("*Level*"):
+            leftover.unlink()
+        (mesh_dir / "surfaceIndex").unlink(missing_ok=True)
+        wc._check_patches(work, location)
+        report = check_mesh(work)
+        seconds_mesh = time.perf_counter() - t0
+
+        shutil.copytree(work / "0.orig", work / "0")
+        warm = str(published[-1]) if published else None
+        if warm is not None:
+            run_app(
+                work,
+                "mapFields",
+                [str(self.case_dir.resolve()), "-sourceTime", warm, "-consistent"],
+            )
+        else:
+            wc._initialise_log_law(work)
+        # Cell centres once (the mesh is static): every frame's time gets a link to them.
+        run_app(work, "postProcess", ["-func", "writeCellCentres", "-time", "0"])
+        for name in ("Cx", "Cy", "Cz"):
+            (work / "0" / name).unlink(missing_ok=True)
+
+        # Courant ~0.5 on the finest cells at 1.5 Uref, rounded down to divide the frame.
+        finest = self.wind.cell_size / 2 ** int(self.wind.surface_level[1])
+        dt_courant = wc.delta_t or 0.5 * finest / (1.5 * max(self.wind.speed, 1e-6))
+        per_frame = max(1, math.ceil(1.0 / (fps * dt_courant)))
+        delta_t = 1.0 / (fps * per_frame)
+        spin = max(0, round(spinup * fps))
+        control = FoamFile(work / "system" / "controlDict")
+        with control:
+            control["application"] = "pisoFoam"
+            control["startTime"] = 0
+            control["deltaT"] = delta_t
+            control["endTime"] = (spin + frames) / fps
+            control["writeControl"] = "adjustableRunTime"
+            control["writeInterval"] = 1.0 / fps
+            control["timePrecision"] = 10
+        if self.np > 1:
+            run_app(work, "decomposePar", ["-force"])
+        self._frames, self._fps = frames, fps
+        self.info = TransientInfo(
+            cells=report.cells,
+            delta_t=delta_t,
+            steps_per_frame=per_frame,
+            spinup_frames=spin,
+            warm_start=warm,
+            seconds_mesh=seconds_mesh,
+            work=work,
+        )
+        return self.info
+
+    def _times(self) -> dict[float, Path]:
+        root = self.work / "processor0" if self.np > 1 else self.work
+        if not root.is_dir():
+            return {}
+        return {
+            float(e.name): e
+            for e in root.iterdir()
+            if e.is_dir() and _is_time(e.name) and float(e.name) > 0
+        }
+
+    def frames(
+        self,
+        origin: tuple[float, float, float],
+        spacing: float,
+        shape: tuple[int, int, int],
+    ) -> Iterator[SampledWind]:
+        """Run pisoFoam in the background; yield the wind of each frame on the grid, in order.
+
+        Frame k is the field at time (spinup + k + 1)/fps. A consumed time is deleted.
+        Closing the iterator early stops the solver. Raises FoamError if the solver fails.
+        """
+        if self.info is None:
+            raise RuntimeError("TransientWind.frames: call prepare() first")
+        watch = _Stop(DivergenceWatch(u_limit=50.0 * max(self.wind.speed, 1.0)))
+        error: list[BaseException] = []
+
+        def solve() -> None:
+            try:
+                run_app(self.work, "pisoFoam", np=self.np, watch=watch)
+            except BaseException as e:  # re-raised in the consumer
+                error.append(e)
+
+        t_start = time.perf_counter()
+        thread = threading.Thread(target=solve, name="pisoFoam", daemon=True)
+        thread.start()
+        tolerance = 0.25 / self._fps
+        try:
+            for k in range(self._frames):
+                target = (self.info.spinup_frames + k + 1) / self._fps
+                path = self._wait_for(target, tolerance, thread, error)
+                name = path.name
+                if self.np > 1:
+                    run_app(
+                        self.work,
+                        "reconstructPar",
+                        ["-time", name],
+                        log_name="log.reconstructPar.frame",
+                    )
+                    for proc in self.work.glob("processor*"):
+                        shutil.rmtree(proc / name, ignore_errors=True)
+                frame_dir = self.work / name
+                c = frame_dir / "C"
+                if not c.exists():
+                    shutil.copy2(self.work / "0" / "C", c)
+                sampled = sample_wind(self.work, name, origin, spacing, shape)
+                shutil.rmtree(frame_dir, ignore_errors=True)
+                # Earlier (spin-up) times are not needed either.
+                for t, p in self._times().items():
+                    if t < target - tolerance:
+                        shutil.rmtree(p, ignore_errors=True)
+                yield sampled
+        finally:
+            if thread.is_alive():
+                watch.requested = True
+                thread.join(timeout=30)
+            self.seconds_cfd = time.perf_counter() - t_start
+
+    def _wait_for(
+        self,
+        target: float,
+        tolerance: float,
+        thread: threading.Thread,
+        error: list[BaseException],
+    ) -> Path:
+        """The time written at ``target``, once complete (a later one exists or the run ended)."""
+        while True:
+            done = not thread.is_alive()
+            times = self._times()
+            match = [t for t in times if abs(t - target) <= tolerance]
+            if match and (done or any(t > match[0] + tolerance for t in times)):
+                return times[match[0]]
+            if done:
+                if error:
+                    raise error[0]
+                raise FoamError(
+                    "pisoFoam",
+                    self.work,
+                    f"ended without writing time {target:g} s",
+                    self.work / "log.pisoFoam",
+                )
+            time.sleep(0.05)
