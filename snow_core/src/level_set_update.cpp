@@ -26,7 +26,8 @@ float LocalLevelSetUpdater::others(size_t object, const Coord& ijk) {
   return m;
 }
 
-double LocalLevelSetUpdater::write(const Deposit& d, std::vector<Rec>& recs) {
+double LocalLevelSetUpdater::write(const Deposit& d, std::vector<Rec>& recs,
+                                   std::vector<Coord>& touched) {
   const DepositShape shape(d);
   Vec3d lo, hi;
   shape.bounds(w_ + dx_, lo, hi);
@@ -47,7 +48,12 @@ double LocalLevelSetUpdater::write(const Deposit& d, std::vector<Rec>& recs) {
         const float old = acc.getValue(ijk);
         if (old <= -w) continue;  // already deep inside
         const double psi = shape.sdfLocal(rho, z);
-        if (psi >= std::min(double(old), w_)) continue;
+        if (psi >= std::min(double(old), w_)) {
+          // Unchanged but inside: it may now be buried under the deposit (a stale small
+          // |phi| that would read as a ghost interface), so renormalise it too.
+          if (old < 0.0f && old > -2.0f * float(dx_)) touched.push_back(ijk);
+          continue;
+        }
         const float nv = std::max(float(psi), -w);
         recs.push_back({ijk, old, acc.isValueOn(ijk)});
         if (nv <= -w)
@@ -73,16 +79,19 @@ void LocalLevelSetUpdater::undo(size_t object, const std::vector<Rec>& recs) {
 double LocalLevelSetUpdater::apply(Deposit& d) {
   d.skirt = dx_;
   std::vector<Rec> recs;
-  double gain = write(d, recs);
+  std::vector<Coord> touched;
+  double gain = write(d, recs, touched);
   // Never gain more than the package carried: shrink h (gain is ~linear in h) and rewrite.
   for (int it = 0; it < 4 && gain > d.volume * (1.0 + 1e-6) && gain > 0.0; ++it) {
     undo(d.object, recs);
     recs.clear();
+    touched.clear();
     d.height *= d.volume / gain * (1.0 - 1e-4);
-    gain = write(d, recs);
+    gain = write(d, recs, touched);
   }
   auto& ch = changed_[d.object];
   for (const Rec& r : recs) ch.push_back(r.ijk);
+  ch.insert(ch.end(), touched.begin(), touched.end());
   written_ += recs.size();
   return gain;
 }

@@ -78,10 +78,10 @@ void flightStep(const MotionModel& model, Flyer& f, const Vec3d& uWind, double d
   const Vec3d lift = liftVelocity(model, f, uWind);
   const double k = model.gravity.length() / (f.uMax * f.uMax);
   const Vec3d gEff = model.gravity * model.buoyancyFactor();
-  // Sub-cycle the drag so each backward-Euler step is <= 1/4 of the relaxation time
+  // Sub-cycle the drag so each backward-Euler step is <= 1/10 of the relaxation time
   // 1/(2 k |w|); the wind is held fixed over the step, so this costs arithmetic only.
   const double rate = 2.0 * k * std::max((uWind - f.u).length(), model.terminalSpeed(f.uMax));
-  const int n = std::clamp(int(std::ceil(dt * rate / 0.25)), 1, 64);
+  const int n = std::clamp(int(std::ceil(dt * rate / 0.1)), 1, 128);
   const double h = dt / n;
   Vec3d dx(0.0);
   for (int i = 0; i < n; ++i) {

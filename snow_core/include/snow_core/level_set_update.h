@@ -7,8 +7,9 @@
 ///  - the §3.5.3 propagation converges to the union of the surface with the f_c shapes;
 ///    writing that union directly is equivalent. Outside the union, min of exact distances is
 ///    the exact distance, so the collision side of the band needs no renormalisation;
-///  - inside, min under-estimates |phi| near new creases: the changed interior voxels that do
-///    not touch the interface are recomputed with a few Gauss-Seidel sweeps of the first-order
+///  - inside, min under-estimates |phi| near new creases and keeps stale small values where
+///    the old surface got buried: the interior voxels of each deposit's box that do not
+///    touch the interface are recomputed with a few Gauss-Seidel sweeps of the first-order
 ///    Godunov eikonal update, seeded by their neighbours (a local fast sweep);
 ///  - the gain of each deposit is measured on the grid (a linear-ramp Heaviside of one voxel,
 ///    exact for a plane) on the union over all objects, so overlaps never count twice.
@@ -47,7 +48,7 @@ class LocalLevelSetUpdater {
     float old;
     bool on;
   };
-  double write(const Deposit& d, std::vector<Rec>& recs);
+  double write(const Deposit& d, std::vector<Rec>& recs, std::vector<Coord>& touched);
   void undo(size_t object, const std::vector<Rec>& recs);
   float others(size_t object, const Coord& ijk);
   double heaviside(double phi) const;

@@ -8,7 +8,7 @@
 /// so the flake radius cancels and the still-air terminal speed is u_max sqrt(1 - rho_air/rho).
 /// Drag is integrated fully implicitly (backward Euler, solved in closed form), which is
 /// unconditionally stable and never overshoots the terminal velocity; the drag step is
-/// sub-cycled to <= 0.25 of the relaxation time for accuracy, which costs no field lookups.
+/// sub-cycled to <= 0.1 of the relaxation time for accuracy, which costs no field lookups.
 /// Lift is the circular velocity of eq. 3.6 in the plane normal to gravity, with
 /// C_vel = |w|/|u| capped at 1 (a package at rest gets no lift instead of an infinite one).
 
