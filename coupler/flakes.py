@@ -180,29 +180,6 @@ def _sample_grid(
     return (float(lo[0]), float(lo[1]), float(lo[2])), spacing, shape  # type: ignore[return-value]
 
 
-def _core_wind(props: SnowProperties, sampled: Any | None) -> snow_core.Wind:
-    """A snow_core.Wind from the global profile plus an optional sampled grid."""
-    w = props.wind
-    common = dict(
-        speed=w.speed if w.enabled else 0.0,
-        direction=w.direction,
-        roughness=w.roughness,
-        reference_height=w.reference_height,
-    )
-    if sampled is None:
-        return snow_core.Wind(**common)
-    spacing = sampled.spacing
-    spacing = float(spacing[0] if isinstance(spacing, tuple) else spacing)
-    return snow_core.Wind(
-        **common,
-        velocity=np.ascontiguousarray(sampled.velocity, dtype=np.float32),
-        origin=tuple(sampled.origin),
-        spacing=spacing,
-        fluid_mask=np.ascontiguousarray(sampled.fluid_mask, dtype=np.uint8),
-        k=None if sampled.k is None else np.ascontiguousarray(sampled.k, dtype=np.float32),
-    )
-
-
 def run_flakes(
     case_dir: Path,
     frames: int = 300,
@@ -216,7 +193,8 @@ def run_flakes(
     show_progress: bool = True,
 ) -> dict[str, Any]:
     """Simulate and write the animation; returns the summary written to ``flakes.json``."""
-    from coupler.stages import build_scene, read_wind_vti
+    from coupler.stages import build_scene, core_wind
+    from coupler.wind_sample import read_wind_vti
 
     if frames < 1 or not fps > 0 or count < 1:
         raise ValueError("need frames >= 1, fps > 0 and count >= 1")
@@ -242,13 +220,13 @@ def run_flakes(
         wind_info = {"mode": "still", "reason": f"wind.solver {props.wind.solver}, still air"}
         if props.wind.solver != "none":
             wind_info["reason"] = "wind.speed 0: still air"
-        still = _core_wind(props, None)
+        still = core_wind(props.wind, None)
         winds = (still for _ in range(frames))
     elif frozen:
         wind_file = stage_dir(case_dir, stage) / "wind.vti"
         if not wind_file.is_file():
             raise FileNotFoundError(f"{wind_file}: no steady wind to freeze (the stage has none)")
-        steady = _core_wind(props, read_wind_vti(wind_file, stage))
+        steady = core_wind(props.wind, read_wind_vti(wind_file))
         wind_info = {
             "mode": "frozen",
             "reason": f"--frozen: the steady {props.wind.solver} wind of stage {stage}",
@@ -286,7 +264,7 @@ def run_flakes(
             "sampleGrid": {"origin": origin, "spacing": spacing, "shape": shape},
             "work": str(info.work.relative_to(case_dir)),
         }
-        winds = (_core_wind(props, s) for s in transient.frames(origin, spacing, shape))
+        winds = (core_wind(props.wind, s) for s in transient.frames(origin, spacing, shape))
     log.info(
         "flakes: %d flakes, %d frames at %g fps, wind %s", count, frames, fps, wind_info["mode"]
     )

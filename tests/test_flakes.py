@@ -307,3 +307,34 @@ def test_transient_wind_gives_one_field_per_frame(case_factory):
     assert wind["stepsPerFrame"] * 4 <= 50
     assert summary["counters"]["frames"] == 4
     assert not any((case / "flakes" / "wind").glob("0.*"))  # consumed times were deleted
+
+
+def test_frozen_wind_is_the_steady_field_and_is_reported(snowy_flat_case):
+    from foamlib import FoamFile
+
+    from coupler.wind_sample import SampledWind, write_wind_vti
+
+    case = snowy_flat_case
+    with FoamFile(case / "constant" / "snowProperties") as props:
+        props["wind"]["solver"] = "simpleFoam"
+        props["wind"]["speed"] = 3.0
+    shape = (13, 13, 9)
+    velocity = np.zeros((*shape, 3), np.float32)
+    velocity[..., 1] = 2.0  # a uniform 2 m/s along +y, unlike the global profile (+x)
+    write_wind_vti(
+        SampledWind(
+            velocity,
+            np.zeros(shape, np.float32),
+            np.ones(shape, np.uint8),
+            (-1.5, -1.5, 0.0),
+            (0.25, 0.25, 0.25),
+        ),
+        case / "snow" / "stage_0000" / "wind.vti",
+    )
+    summary = run_flakes(case, frames=6, fps=10.0, count=300, frozen=True, show_progress=False)
+    assert summary["wind"]["mode"] == "frozen"
+    assert json.loads((case / "flakes" / "flakes.json").read_text())["wind"]["mode"] == "frozen"
+    v = pv.read(case / "flakes" / "frame_0005.vtp").point_data["velocity"]
+    inside = np.abs(pv.read(case / "flakes" / "frame_0005.vtp").points[:, :2]).max(axis=1) < 1.2
+    # flakes inside the sampled box drift with it: mean v_y near 2 m/s, v_x near 0
+    assert abs(v[inside, 1].mean() - 2.0) < 0.3 and abs(v[inside, 0].mean()) < 0.3
