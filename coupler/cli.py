@@ -58,8 +58,31 @@ def cmd_render(args: argparse.Namespace) -> int:
     from coupler.render import render_case
 
     if args.flakes:
-        raise NotAvailable("`snowdrift render --flakes` is not available yet (issue #6)")
+        from coupler.flakes_render import render_flakes
+
+        render_flakes(Path(args.case))
+        return 0
     render_case(Path(args.case))
+    return 0
+
+
+def cmd_flakes(args: argparse.Namespace) -> int:
+    from coupler.flakes import run_flakes
+
+    if args.frames < 1 or args.count < 1 or not args.fps > 0 or args.np < 1:
+        log.error("--frames, --count and --np must be at least 1 and --fps positive")
+        return 2
+    run_flakes(
+        Path(args.case),
+        frames=args.frames,
+        fps=args.fps,
+        count=args.count,
+        seed=args.seed,
+        merged=args.merged,
+        frozen=args.frozen,
+        np_ranks=args.np,
+        spinup=args.spinup,
+    )
     return 0
 
 
@@ -111,7 +134,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--count", type=int, default=10000)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--merged", action="store_true", help="also write one merged mesh per frame")
-    p.set_defaults(func=not_available(6))
+    p.add_argument("--frozen", action="store_true", help="use the last stage's steady wind")
+    p.add_argument("--np", type=int, default=1, help="MPI ranks for pisoFoam (default 1)")
+    p.add_argument("--spinup", type=float, default=0.0, help="seconds of flow before frame 0")
+    p.set_defaults(func=cmd_flakes)
 
     p = sub.add_parser("bench", help="run the benchmarks in benchmarks/")
     p.add_argument("--quick", action="store_true", help="the subset that runs in under 15 min")
