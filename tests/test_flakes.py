@@ -107,7 +107,7 @@ def test_count_constant_and_no_flake_inside_the_snow():
         assert len(flakes.template_ids) == len(flakes.orientations) == 3000
     c = flakes.counters
     assert c["hits"] > 100  # the invariant was exercised: many flakes reached the snow
-    assert c["respawned"] == c["hits"] + c["left"] - c["stalled"] or c["stalled"] == 0
+    assert c["stalled"] == 0 and c["respawned"] == c["hits"] + c["left"]  # one for one
     assert flakes.frame == 60 and flakes.time == pytest.approx(2.0)
 
 
@@ -280,7 +280,7 @@ def test_render_flakes_writes_pngs_and_a_gif(snowy_flat_case):
 
 @pytest.mark.cfd
 def test_transient_wind_gives_one_field_per_frame(case_factory):
-    """pisoFoam on a coarse cube case (< 20k cells, <= 50 steps); the wind changes per frame."""
+    """pisoFoam on a coarse cube case (< 20k cells, <= 50 steps), one field per frame."""
     from coupler.case import stage_dir
     from coupler.config import load_properties
     from coupler.outputs import write_json
@@ -289,10 +289,12 @@ def test_transient_wind_gives_one_field_per_frame(case_factory):
     case = case_factory(
         "cube",
         **{
-            "wind.cellSize": 0.5,
+            "wind.cellSize": 0.7,
             "wind.surfaceLevel": [1, 1],
             "wind.sampleSpacing": 0.1,
             "levelSet.voxelSize": 0.04,
+            "packages.radius": 0.08,
+            "packages.minSlideRadius": 0.04,
         },
     )
     props = load_properties(case)
@@ -306,7 +308,16 @@ def test_transient_wind_gives_one_field_per_frame(case_factory):
     assert wind["mode"] == "transient" and wind["cells"] < 20000
     assert wind["stepsPerFrame"] * 4 <= 50
     assert summary["counters"]["frames"] == 4
-    assert not any((case / "flakes" / "wind").glob("0.*"))  # consumed times were deleted
+    log = (case / "flakes" / "wind" / "log.pisoFoam").read_text()
+    steps = [line for line in log.splitlines() if line.startswith("Time = ")]
+    assert len(steps) == wind["stepsPerFrame"] * 4  # ran exactly to the last frame
+    times = []
+    for p in (case / "flakes" / "wind").iterdir():
+        try:
+            times.append(float(p.name))
+        except ValueError:
+            continue
+    assert times == [0.0]  # every consumed time was deleted: disk stays flat in frames
 
 
 def test_frozen_wind_is_the_steady_field_and_is_reported(snowy_flat_case):
