@@ -28,7 +28,7 @@ def icosphere(centre, radius, subdivisions=3):
     for _ in range(subdivisions):
         cache: dict = {}
 
-        def mid(a, b):
+        def mid(a, b, cache=cache):
             key = (min(a, b), max(a, b))
             if key not in cache:
                 m = verts[a] + verts[b]

@@ -128,6 +128,8 @@ nb::dict statsToDict(const snow::StageStats& s) {
   d["cancelled_collisions"] = s.cancelled;
   d["released"] = s.released;
   d["discarded_packages"] = s.discardedPackages;
+  d["discarded_generations"] = s.discardedGenerations;
+  d["discarded_steps"] = s.discardedSteps;
   d["max_slope_deg"] = s.maxSlopeDeg;
   d["theta_aor_deg"] = s.thetaAorDeg;
   d["voxels"] = s.voxels;

@@ -65,13 +65,16 @@ double DepositShape::parabolaDistance2(double rho, double z) const {
 double DepositShape::sdfLocal(double rho, double z) const {
   // Boundary pieces: the skirt (bottom z = -skirt, side rho = x1), the flank line from
   // (x1, 0) to (x0, f(x0)) and the parabola cap.
-  const double zb = -skirt_;
-  double d2 = rho <= x1_ ? (z - zb) * (z - zb) : (rho - x1_) * (rho - x1_) + (z - zb) * (z - zb);
-  d2 = std::min(d2, segmentDistance2(rho, z, x1_, zb, x1_, 0.0));
+  // The skirt tapers at 45 degrees (bottom radius x1 - skirt): where a convex surface leaves
+  // its rim uncovered, it shows a face no steeper than the flank instead of a wall.
+  const double zb = -skirt_, rb = std::max(0.0, x1_ - skirt_);
+  double d2 = rho <= rb ? (z - zb) * (z - zb) : (rho - rb) * (rho - rb) + (z - zb) * (z - zb);
+  d2 = std::min(d2, segmentDistance2(rho, z, rb, zb, x1_, 0.0));
   const double fx0 = x0_ > 0.0 ? a_ - b_ * x0_ * x0_ : h_;
   d2 = std::min(d2, segmentDistance2(rho, z, x0_, fx0, x1_, 0.0));
   if (x0_ > 0.0) d2 = std::min(d2, parabolaDistance2(rho, z));
-  const bool inside = rho <= x1_ && z >= zb && z <= collisionFunction(rho, h_, x1_, c_);
+  const bool inside =
+      z >= zb && rho <= x1_ + std::min(0.0, z) && z <= collisionFunction(rho, h_, x1_, c_);
   const double d = std::sqrt(d2);
   return inside ? -d : d;
 }

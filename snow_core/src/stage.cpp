@@ -228,6 +228,7 @@ void StageRunner::spawnSlides(double volume, const Vec3d& impact, const Vec3d& n
   if (generation > p_.maxGenerations) {
     st_.discarded += volume;
     ++st_.discardedPackages;
+    ++st_.discardedGenerations;
     return;
   }
   // Split into slideSplit packages no smaller than minSlideRadius; a rest smaller than one
@@ -273,6 +274,7 @@ void StageRunner::resolve(Package& pk, Event& ev) {
     case EventKind::kDiscard:
       st_.discarded += pk.volume;
       ++st_.discardedPackages;
+      ++st_.discardedSteps;
       ++done_;
       break;
     case EventKind::kDeposit:

@@ -22,14 +22,15 @@ struct Deposit {
   int object = 0;         ///< index of the object whose snow grows
   uint32_t package = 0;
   int generation = 0;
-  /// Depth of the cylindrical skirt below the plane [m]. The plane lies beneath the surface
-  /// (eps shift), so the skirt is buried in existing material and adds no volume; it keeps
+  /// Depth of the skirt (a 45-degree frustum) below the plane [m]. The plane lies beneath the
+  /// surface (eps shift), so the skirt is buried in existing material and adds no volume; it keeps
   /// the min() from leaving a zero-distance ghost face where the base touches the surface.
   double skirt = 0;
 };
 
 /// @brief Exact signed distance (negative inside) to the deposit solid
-/// { -skirt <= z <= f_c(rho), rho <= x1 } in the frame (rho radial, z along the normal).
+/// { -skirt <= z <= f_c(rho), rho <= x1 + min(0, z) } in the frame (rho radial, z along the
+/// normal).
 /// @details The meridian region is convex (f_c concave and decreasing), so its 2D distance,
 /// rotated about the axis, is the 3D distance. Min-ing it into a signed distance field keeps
 /// the field exact outside the union, which is what collisions and sliding read.

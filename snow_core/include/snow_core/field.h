@@ -74,13 +74,16 @@ class UnionField {
     return best;
   }
 
-  /// Central-difference gradient of the union phi at @a p (step one voxel).
+  /// Central-difference gradient (step one voxel) at @a p of the grid nearest to @a p.
+  /// In a thin gap between two objects the gradient of the union vanishes (two opposite
+  /// normals cancel); the nearest object's own gradient stays a unit normal.
   Vec3d grad(const Vec3d& p) {
+    const size_t g0 = acc_.size() > 1 ? nearest(p) : 0;
     Vec3d g;
     for (int a = 0; a < 3; ++a) {
       Vec3d e(0.0);
       e[a] = dx_;
-      g[a] = (phi(p + e) - phi(p - e)) * (0.5 * inv_);
+      g[a] = (phi(g0, p + e) - phi(g0, p - e)) * (0.5 * inv_);
     }
     return g;
   }

@@ -71,6 +71,8 @@ struct StageStats {
   double levelSet = 0;  ///< measured change of the snow-only volume (levelSetVolume)
   uint64_t packages = 0, slidePackages = 0, collisions = 0, updates = 0;
   uint64_t unstable = 0, cancelled = 0, released = 0, discardedPackages = 0;
+  /// Discards by cause: rest re-emitted more than maxGenerations times, step limits.
+  uint64_t discardedGenerations = 0, discardedSteps = 0;
   double maxSlopeDeg = 0, thetaAorDeg = 0;
   uint64_t voxels = 0;
   double seconds = 0, updateSeconds = 0;
