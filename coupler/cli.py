@@ -5,29 +5,27 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
 from coupler.config import SnowPropertiesError
 from coupler.errors import RunError
+from coupler.foam_run import FoamError
 from coupler.surfaces import SurfaceError
 
 log = logging.getLogger("snowdrift")
 
 
-class NotAvailable(RuntimeError):
-    """A subcommand whose implementation has not landed yet."""
-
-
 def cmd_new(args: argparse.Namespace) -> int:
     from coupler.case import is_case
     from coupler.scenes import write_scene
+    from coupler.wind_case import install_template
 
     case_dir = Path(args.case)
     if is_case(case_dir) and not args.force:
         log.error("%s is already a case; use --force to overwrite its inputs", case_dir)
         return 2
     scene = write_scene(case_dir, args.scene)
+    install_template(case_dir)  # a case is an OpenFOAM case too
     log.info("wrote scene %r into %s: %s", args.scene, case_dir, scene.description)
     return 0
 
@@ -92,13 +90,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 1 if run_benchmarks(quick=args.quick, stress=args.stress, only=args.only) else 0
 
 
-def not_available(issue: int) -> Callable[[argparse.Namespace], int]:
-    def run(args: argparse.Namespace) -> int:
-        raise NotAvailable(f"`snowdrift {args.command}` is not available yet (issue #{issue})")
-
-    return run
-
-
 def build_parser() -> argparse.ArgumentParser:
     from coupler.scenes import scene_names
 
@@ -160,7 +151,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         return args.func(args)
-    except (SnowPropertiesError, SurfaceError, NotAvailable, RunError, FileNotFoundError) as error:
+    except (
+        SnowPropertiesError,
+        SurfaceError,
+        RunError,
+        FoamError,
+        FileNotFoundError,
+    ) as error:
         log.error("%s", error)
         return 2
     except KeyboardInterrupt:

@@ -37,10 +37,6 @@ def _solids(case_dir: Path) -> list[pv.PolyData]:
     return [pv.read(case_dir / TRI_SURFACE_DIR / obj.surface) for obj in props.objects.values()]
 
 
-def _clip_to(mesh: pv.DataSet, bounds: tuple[float, ...]) -> pv.DataSet:
-    return mesh.clip_box(bounds, invert=False) if mesh.n_points else mesh
-
-
 def render_scene(case_dir: Path, stage: int, out: Path) -> Path:
     """Snow in white over the solids in grey, from a default three-quarter view."""
     plotter = _plotter()
@@ -112,7 +108,7 @@ def render_streamlines(case_dir: Path, stage: int, out: Path) -> Path | None:
     lines = wind.streamlines_from_source(seeds, vectors="U", max_length=4 * float(np.max(hi - lo)))
     plotter = _plotter()
     for solid in _solids(case_dir):
-        plotter.add_mesh(_clip_to(solid, wind.bounds), color=SOLID_GREY)
+        plotter.add_mesh(solid, color=SOLID_GREY)
     surface = pv.read(stage_dir(case_dir, stage) / "surface.vtp")
     if surface.n_points:
         plotter.add_mesh(surface, color=SNOW_WHITE)

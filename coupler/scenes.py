@@ -101,7 +101,15 @@ def houses_scene() -> Scene:
         {"ground": ground(-15, -12, 25, 12), "houses": houses},
         SnowProperties(
             temperature=-3.0,
-            wind=Wind(speed=5.0, reference_height=10.0, roughness=0.01, cell_size=1.0),
+            wind=Wind(
+                speed=5.0,
+                reference_height=10.0,
+                roughness=0.01,
+                cell_size=2.0,
+                surface_level=(1, 2),
+                iterations=200,
+                sample_spacing=0.25,
+            ),
             snowfall=Snowfall(
                 depth=0.3,
                 stages=3,

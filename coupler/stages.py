@@ -158,6 +158,7 @@ class StageLoop:
         self.wind_case = None
         self.last_wind: SampledWind | None = None
         self.last_wind_stage = 0  # the stage whose CFD solve produced last_wind
+        self.last_cells = 0  # cells of the CFD mesh last_wind came from
         self.last_solve_points: np.ndarray | None = None
         self.last_solve_wind: Wind | None = None
         self.stats: dict[str, Any] = {"case": self.case_dir.name, "stages": []}
@@ -286,6 +287,7 @@ class StageLoop:
         self.last_wind_stage = stage
         self.last_solve_points = points
         self.last_solve_wind = wind
+        self.last_cells = solve.cells
         info.update(remeshed=True, reason=reason, cells=solve.cells, iterations=solve.iterations)
         return self.last_wind, info
 
@@ -348,7 +350,7 @@ class StageLoop:
             "remeshed": wind_info["remeshed"],
             "windReason": wind_info["reason"],
             "windStage": self.last_wind_stage if self.last_wind is not None else stage,
-            "cells": wind_info.get("cells", 0),
+            "cells": self.last_cells if wind_info["reason"] != "no wind" else 0,
             "voxels": core["voxels"],
             "seconds": {k: round(v, 3) for k, v in timer.seconds.items()},
         }

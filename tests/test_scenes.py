@@ -65,3 +65,22 @@ def test_cli_new_refuses_to_overwrite(tmp_path: Path):
 
 def test_cli_commands_not_yet_available_fail(tmp_path: Path):
     assert main(["flakes", str(tmp_path)]) == 2
+
+
+def test_clean_removes_outputs_and_keeps_inputs(tmp_path: Path):
+    case = tmp_path / "c"
+    assert main(["new", str(case), "--scene", "cube"]) == 0
+    inputs = sorted(p.relative_to(case) for p in case.rglob("*") if p.is_file())
+    for made in (
+        "snow/stage_0000/surface.vtp",
+        "1/U",
+        "wind/stage_0000/log.simpleFoam",
+        "log.blockMesh",
+        ".2.tmp/U",
+        "constant/triSurface/snowSurface.stl",
+    ):
+        (case / made).parent.mkdir(parents=True, exist_ok=True)
+        (case / made).write_text("x")
+    assert main(["clean", str(case)]) == 0
+    assert sorted(p.relative_to(case) for p in case.rglob("*") if p.is_file()) == inputs
+    assert (case / "system" / "controlDict").is_file()  # the OpenFOAM template stays
