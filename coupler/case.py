@@ -12,6 +12,16 @@ from coupler.surfaces import TRI_SURFACE_DIR
 SNOW_DIR = "snow"
 SNOW_SURFACE = TRI_SURFACE_DIR / "snowSurface.stl"
 FOAM_MARKER = "case.foam"
+OUTPUT_DIRS = (
+    SNOW_DIR,
+    "0",
+    "wind",
+    "postProcessing",
+    "dynamicCode",
+    FOAM_MARKER,
+    "flakes",
+    "render",
+)
 _TIME_DIR = re.compile(r"^\d+(\.\d+)?$")
 
 
@@ -31,21 +41,9 @@ def generated_paths(case_dir: Path) -> list[Path]:
     found: list[Path] = []
     for entry in case_dir.iterdir():
         name = entry.name
-        if entry.is_dir() and (
-            _TIME_DIR.match(name) and name != "0" or name.startswith("processor")
-        ):
-            found.append(entry)
-        elif name in (
-            SNOW_DIR,
-            "0",
-            "postProcessing",
-            "dynamicCode",
-            FOAM_MARKER,
-            "flakes",
-            "render",
-        ):
-            found.append(entry)
-        elif name.startswith("log."):
+        time_dir = entry.is_dir() and bool(_TIME_DIR.match(name)) and name != "0"
+        killed = name.startswith(".") and name.endswith(".tmp")  # left by a killed run
+        if time_dir or killed or name.startswith(("processor", "log.")) or name in OUTPUT_DIRS:
             found.append(entry)
     for generated in (
         "constant/polyMesh",
