@@ -11,14 +11,12 @@ from coupler.surfaces import TRI_SURFACE_DIR
 
 SNOW_DIR = "snow"
 SNOW_SURFACE = TRI_SURFACE_DIR / "snowSurface.stl"
-FOAM_MARKER = "case.foam"
 OUTPUT_DIRS = (
     SNOW_DIR,
     "0",
     "wind",
     "postProcessing",
     "dynamicCode",
-    FOAM_MARKER,
     "flakes",
     "render",
 )
