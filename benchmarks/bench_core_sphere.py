@@ -1,0 +1,171 @@
+"""snow_core benchmark: the `sphere` scene (radius 1 m on the ground) at the thesis's 128^3
+effective resolution (voxel 2 m / 128 = 1.5625 cm), run to saturation, then the cost of a
+level-set update at 128^3, 256^3 and 512^3 effective.
+
+Prints a summary and writes benchmarks/results/core_sphere.json. Run:
+    PYTHONPATH=build/dev-core:. python3 benchmarks/bench_core_sphere.py [--quick]
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from core_meshes import box, icosphere  # noqa: E402
+
+import snow_core as sc  # noqa: E402
+
+OUT = Path(__file__).parent / "results" / "core_sphere.json"
+CALM = sc.Wind(speed=0.0)
+
+
+def scene_at(voxel: float, ground_half: float = 1.6) -> sc.Scene:
+    scene = sc.Scene(voxel_size=voxel, half_width=3)
+    g = ground_half
+    scene.add_object("ground", *box((-g, -g, -0.2), (g, g, 0.0)), 0.5)
+    scene.add_object("sphere", *icosphere((0, 0, 1.0), 1.0, 5), 0.5)
+    return scene
+
+
+def params(volume: float, stage: int, voxel: float, temperature: float, radius: float):
+    p = sc.StageParams()
+    p.temperature = temperature
+    p.volume = volume
+    p.stage = stage
+    p.source_origin, p.source_u, p.source_v = (-1.2, -1.2, 2.6), (2.4, 0, 0), (0, 2.4, 0)
+    p.package_radius = radius
+    p.min_slide_radius = max(0.6 * radius, 0.9 * voxel)
+    return p
+
+
+def cap_volume(scene: sc.Scene, voxel: float) -> float:
+    """Snow volume on the sphere's upper half: depth over its footprint above z = 1."""
+    n = int(2.0 / voxel)
+    d = scene.depth_raster((-1.0, -1.0), voxel, n, n)
+    x = -1.0 + voxel * np.arange(n)
+    r2 = x[:, None] ** 2 + x[None, :] ** 2
+    return float(d[r2 < 0.8**2].sum() * voxel**2)
+
+
+def saturation(temperature: float, voxel: float, radius: float, stage_depth: float, stages: int):
+    scene = scene_at(voxel)
+    runs, caps = [], []
+    t0 = time.perf_counter()
+    for k in range(stages):
+        st = scene.run_stage(CALM, params(stage_depth * 2.4**2, k, voxel, temperature, radius))
+        log = scene.last_update_log()
+        caps.append(cap_volume(scene, voxel))
+        runs.append(
+            {
+                **{key: st[key] for key in ("emitted", "deposited", "discarded", "left")},
+                "packages": st["packages"],
+                "slide_packages": st["slide_packages"],
+                "collisions": st["collisions"],
+                "updates": st["updates"],
+                "seconds": st["seconds"],
+                "update_seconds": st["update_seconds"],
+                "max_slope_deg": st["max_slope_deg"],
+                "cap_volume": caps[-1],
+                "update_ms_mean": 1e3
+                * float(np.mean(log["write_seconds"] + log["renorm_seconds"])),
+                "update_collisions": log["collisions"].tolist()[
+                    :: max(1, len(log["collisions"]) // 20)
+                ],
+                "update_ms_sampled": (
+                    1e3 * (log["write_seconds"] + log["renorm_seconds"])
+                ).tolist()[:: max(1, len(log["collisions"]) // 20)],
+                "packages_so_far_sampled": log["packages_so_far"].tolist()[
+                    :: max(1, len(log["collisions"]) // 20)
+                ],
+            }
+        )
+        print(
+            f"  T={temperature} stage {k}: {runs[-1]['seconds']:.1f}s, cap {caps[-1]:.4f} m3,"
+            f" {st['packages']} packages, {st['collisions']} collisions,"
+            f" discarded {st['discarded'] / st['emitted']:.2%}",
+            flush=True,
+        )
+        if k > 0 and caps[-1] - caps[-2] < 0.05 * caps[-1]:
+            break  # saturated: the cap gains < 5 % per stage
+    wall = time.perf_counter() - t0
+    packages = sum(r["packages"] + r["slide_packages"] for r in runs)
+    return {
+        "temperature": temperature,
+        "voxel": voxel,
+        "package_radius": radius,
+        "wall_seconds": wall,
+        "voxels": scene.voxel_count(),
+        "packages_per_second": packages / sum(r["seconds"] for r in runs),
+        "stages": runs,
+        "saturated": len(runs) < stages,
+    }
+
+
+def update_scaling(radius: float, quick: bool):
+    """Same snowfall (one batch of collisions on the sphere top), at three resolutions."""
+    rows = []
+    for eff in (128, 256) if quick else (128, 256, 512):
+        voxel = 2.0 / eff
+        t0 = time.perf_counter()
+        scene = scene_at(voxel, ground_half=1.2)
+        build = time.perf_counter() - t0
+        p = params(400 * 4 / 3 * np.pi * radius**3, 0, voxel, -8.0, radius)
+        p.source_origin, p.source_u, p.source_v = (-0.3, -0.3, 2.4), (0.6, 0, 0), (0, 0.6, 0)
+        p.update_every = 100
+        st = scene.run_stage(CALM, p)
+        log = scene.last_update_log()
+        rows.append(
+            {
+                "effective": eff,
+                "voxel": voxel,
+                "voxels": scene.voxel_count(),
+                "build_seconds": build,
+                "collisions": st["collisions"],
+                "updates": st["updates"],
+                "local_update_ms_per_update": 1e3 * st["update_seconds"] / max(1, st["updates"]),
+                "local_update_us_per_collision": 1e6
+                * st["update_seconds"]
+                / max(1, st["collisions"]),
+                "renormalized_voxels_per_update": float(np.mean(log["renormalized_voxels"])),
+                "tracker_normalize_full_ms": 1e3 * scene.time_tracker_normalize(False),
+                "tracker_normalize_masked_ms": 1e3 * scene.time_tracker_normalize(True, 500),
+            }
+        )
+        r = rows[-1]
+        print(
+            f"  {eff}^3: {r['voxels']} voxels, local update {r['local_update_ms_per_update']:.1f}"
+            f" ms/update ({r['local_update_us_per_collision']:.0f} us/collision), "
+            f"LevelSetTracker::normalize full {r['tracker_normalize_full_ms']:.0f} ms, "
+            f"masked {r['tracker_normalize_masked_ms']:.0f} ms",
+            flush=True,
+        )
+    return rows
+
+
+def main() -> None:
+    quick = "--quick" in sys.argv
+    voxel, radius = 2.0 / 128, 0.05
+    print(f"snow_core {sc.openvdb_version()}: sphere r=1 m, voxel {voxel:.4f} m (128^3 effective)")
+    result = {"openvdb": sc.openvdb_version(), "saturation": [], "update_scaling": []}
+    for t in (-8.0, -2.0):
+        result["saturation"].append(saturation(t, voxel, radius, 0.15, 2 if quick else 6))
+        s = result["saturation"][-1]
+        print(
+            f"T={t}: wall {s['wall_seconds']:.1f}s, voxels {s['voxels']}, "
+            f"{s['packages_per_second']:.0f} packages/s, saturated={s['saturated']}",
+            flush=True,
+        )
+    print("update cost vs resolution (same snowfall):")
+    result["update_scaling"] = update_scaling(radius, quick)
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(result, indent=1))
+    print(f"wrote {OUT}")
+
+
+if __name__ == "__main__":
+    main()
