@@ -160,6 +160,13 @@ def main(argv: list[str] | None = None) -> int:
     ) as error:
         log.error("%s", error)
         return 2
+    except OSError as error:  # disk full, permissions: the user can act on these
+        log.error(
+            "%s. Outputs of completed stages are intact; fix the cause and continue with "
+            "`snowdrift run CASE --resume`",
+            error,
+        )
+        return 2
     except KeyboardInterrupt:
         log.error("interrupted")
         return 130

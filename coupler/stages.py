@@ -12,6 +12,7 @@ place before that. ``resume=True`` reloads the last complete stage's ``snow.vdb`
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import shutil
 import time
@@ -26,7 +27,7 @@ from tqdm import tqdm
 
 import snow_core
 from coupler.case import SNOW_DIR, SNOW_SURFACE, stage_dir
-from coupler.config import SnowProperties, Wind, load_properties
+from coupler.config import PROPERTIES_FILE, SnowProperties, Wind, load_properties
 from coupler.errors import RunError
 from coupler.outputs import (
     STATS_FILE,
@@ -88,6 +89,40 @@ def source_box(props: SnowProperties) -> Box:
         [s.u, s.v]
     )
     return Box(corners.min(axis=0), corners.max(axis=0))
+
+
+def file_sha1(path: Path) -> str:
+    digest = hashlib.sha1()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def inputs_fingerprint(case_dir: Path, props: SnowProperties) -> str:
+    """SHA-1 of what a run depends on: snowProperties and every object surface."""
+    digest = hashlib.sha1((Path(case_dir) / PROPERTIES_FILE).read_bytes())
+    for obj in props.objects.values():
+        digest.update(file_sha1(Path(case_dir) / TRI_SURFACE_DIR / obj.surface).encode())
+    return digest.hexdigest()
+
+
+def check_source(props: SnowProperties, scene: Box, source: Box) -> None:
+    """Reject a spawn rectangle from which no package can reach the scene."""
+    where = f"{PROPERTIES_FILE}: snowfall.source"
+    if source.lo[2] < scene.lo[2]:
+        raise RunError(
+            f"{where} lies below the bottom of the scene (z = {scene.lo[2]:g}): raise it"
+        )
+    overlap = np.all(source.lo[:2] <= scene.hi[:2]) and np.all(source.hi[:2] >= scene.lo[:2])
+    windy = any(props.wind_for_stage(k).speed > 0 for k in range(props.snowfall.stages))
+    if not overlap and not windy:
+        raise RunError(
+            f"{where} (x {source.lo[0]:g}…{source.hi[0]:g}, y {source.lo[1]:g}…{source.hi[1]:g}) "
+            f"lies outside the scene (x {scene.lo[0]:g}…{scene.hi[0]:g}, "
+            f"y {scene.lo[1]:g}…{scene.hi[1]:g}) and there is no wind: no package could land. "
+            "Move the rectangle over the objects"
+        )
 
 
 def build_scene(case_dir: Path, props: SnowProperties) -> snow_core.Scene:
@@ -161,15 +196,19 @@ class StageLoop:
         self.last_cells = 0  # cells of the CFD mesh last_wind came from
         self.last_solve_points: np.ndarray | None = None
         self.last_solve_wind: Wind | None = None
-        self.stats: dict[str, Any] = {"case": self.case_dir.name, "stages": []}
+        self.stats: dict[str, Any] = {
+            "case": self.case_dir.name,
+            "inputs": inputs_fingerprint(self.case_dir, self.props),
+            "stages": [],
+        }
         lo, hi = (np.asarray(b, dtype=float) for b in self.scene.bounds())
         self.scene_box = Box(lo, hi)
-        reach = self.scene_box.union(source_box(self.props))
-        # Packages beyond the scene's footprint or below its bottom can land on nothing.
-        self.domain = Box(
-            np.array([self.scene_box.lo[0], self.scene_box.lo[1], self.scene_box.lo[2]]),
-            np.array([self.scene_box.hi[0], self.scene_box.hi[1], reach.hi[2] + 5.0]),
-        )
+        source = source_box(self.props)
+        check_source(self.props, self.scene_box, source)
+        # Upstream of the scene packages may still drift in; below its bottom nothing is left
+        # to land on.
+        reach = self.scene_box.union(source)
+        self.domain = Box(reach.lo.copy(), reach.hi + np.array([0.0, 0.0, 5.0]))
         winds = self._stage_winds()
         if any(w.enabled for w in winds):
             if len({(w.speed, w.direction) for w in winds}) > 1:
@@ -198,6 +237,7 @@ class StageLoop:
             )
         self._discard_incomplete(done)
         if done:
+            self._check_resumable(stats)
             self.stats = stats
             last = done - 1
             self.scene.load(str(stage_dir(self.case_dir, last) / "snow.vdb"))
@@ -210,6 +250,23 @@ class StageLoop:
                 self.last_solve_points = self._surface_before(solved_at)
             log.info("resuming after stage %d of %d", last, self.props.snowfall.stages)
         return done
+
+    def _check_resumable(self, stats: dict[str, Any]) -> None:
+        """The saved stages must come from these inputs, and their snow from this run."""
+        if stats.get("inputs") != self.stats["inputs"]:
+            raise RunError(
+                f"{self.snow_dir / STATS_FILE}: the case inputs (snowProperties or a surface) "
+                "changed since those stages were run, so they cannot be continued. "
+                f"Start over with `snowdrift clean {self.case_dir}`"
+            )
+        last = stats["stages"][-1]
+        vdb = stage_dir(self.case_dir, last["stage"]) / "snow.vdb"
+        if not vdb.is_file() or file_sha1(vdb) != last.get("snowSha1"):
+            raise RunError(
+                f"{vdb}: missing or not the file this run wrote (checksum differs), e.g. a "
+                f".vdb copied from another case. Restore it, or start over with "
+                f"`snowdrift clean {self.case_dir}`"
+            )
 
     def _surface_before(self, stage: int) -> np.ndarray:
         """Surface points the CFD saw at ``stage``: the snow after stage - 1 (or the solids)."""
@@ -350,6 +407,7 @@ class StageLoop:
             "remeshed": wind_info["remeshed"],
             "windReason": wind_info["reason"],
             "windStage": self.last_wind_stage if self.last_wind is not None else stage,
+            "snowSha1": file_sha1(stage_dir(self.case_dir, stage) / "snow.vdb"),
             "cells": self.last_cells if wind_info["reason"] != "no wind" else 0,
             "voxels": core["voxels"],
             "seconds": {k: round(v, 3) for k, v in timer.seconds.items()},
