@@ -110,10 +110,11 @@ def houses_scene() -> Scene:
                 iterations=200,
                 sample_spacing=0.25,
             ),
+            # Upwind of the houses: flakes falling from 6 m drift ~20 m before they land.
             snowfall=Snowfall(
-                depth=0.3,
+                depth=0.15,
                 stages=3,
-                source=Source((-20, -12, 8), (30, 0, 0), (0, 24, 0)),
+                source=Source((-40, -12, 6), (40, 0, 0), (0, 24, 0)),
             ),
             packages=Packages(radius=0.1, min_slide_radius=0.05),
             level_set=LevelSet(voxel_size=0.05, half_width=3),
