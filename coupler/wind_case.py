@@ -55,6 +55,7 @@ WORK_DIR = "wind"
 SURFACE_NAME = "snowSurface.stl"
 MESH_FILES = ("points", "faces", "owner", "neighbour", "boundary")
 FIELDS = ("U", "p", "k", "epsilon", "nut")
+OPTIONAL_FIELDS = ("wallShearStress",)  # kinematic [m²/s²], for erosion (friction.py)
 KAPPA = 0.41  # as in 0.orig/include/ABLConditions and the wall functions
 CMU = 0.09
 # The blockMesh bottom sits this many surface cells above the ground top, so the ground
@@ -621,6 +622,9 @@ class WindCase:
             shutil.copy2(work / "constant" / "polyMesh" / name, tmp / "polyMesh" / name)
         for name in (*FIELDS, "C"):
             shutil.copy2(work / latest / name, tmp / name)
+        for name in OPTIONAL_FIELDS:  # written by function objects (controlDict)
+            if (work / latest / name).is_file():
+                shutil.copy2(work / latest / name, tmp / name)
         _replace_dir(tmp, target)
         (self.case_dir / FOAM_MARKER).touch()
 
