@@ -224,12 +224,13 @@ def flat_scene() -> Scene:
             temperature=-5.0,
             wind=NO_WIND,
             snowfall=Snowfall(
-                depth=0.2,
+                depth=0.1,
                 stages=2,
-                source=Source((-1.5, -1.5, 0.8), (3, 0, 0), (0, 3, 0)),
+                # Inside the slab's edges, so the lift circles (R ≤ 0.2 m) keep every flake on it.
+                source=Source((-1.25, -1.25, 0.8), (2.5, 0, 0), (0, 2.5, 0)),
             ),
-            packages=Packages(radius=0.02, min_slide_radius=0.015),
-            level_set=LevelSet(voxel_size=0.01, half_width=3),
+            packages=Packages(radius=0.03, min_slide_radius=0.02),
+            level_set=LevelSet(voxel_size=0.015, half_width=3),
             objects={"ground": SnowObject("ground.stl", 0.8)},
         ),
     )

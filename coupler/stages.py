@@ -29,6 +29,7 @@ import snow_core
 from coupler.case import SNOW_DIR, SNOW_SURFACE, stage_dir
 from coupler.config import PROPERTIES_FILE, SnowProperties, Wind, load_properties
 from coupler.errors import RunError
+from coupler.friction import eroded_depth, read_friction
 from coupler.outputs import (
     STATS_FILE,
     atomic_path,
@@ -189,7 +190,6 @@ class StageLoop:
         self.show_progress = show_progress
         self.snow_dir = self.case_dir / SNOW_DIR
         self.scene = build_scene(self.case_dir, self.props)
-        self.initial_snow_volume = 0.0
         self.wind_case = None
         self.last_wind: SampledWind | None = None
         self.last_wind_stage = 0  # the stage whose CFD solve produced last_wind
@@ -246,6 +246,7 @@ class StageLoop:
             if wind_file.is_file():
                 self.last_wind = read_wind_vti(wind_file)
                 self.last_wind_stage = solved_at
+                self.last_cells = stats["stages"][last]["cells"]
                 self.last_solve_wind = self.props.wind_for_stage(solved_at)
                 self.last_solve_points = self._surface_before(solved_at)
             log.info("resuming after stage %d of %d", last, self.props.snowfall.stages)
@@ -350,38 +351,96 @@ class StageLoop:
 
     def run_stage(self, stage: int, bar: tqdm | None) -> dict[str, Any]:
         timer = StageTimer()
+
+        def phase(name: str) -> None:
+            if bar is not None:
+                bar.set_postfix_str(f"stage {stage}: {name}")
+
         before = self.scene.snow_volume()
         points = None
         if self.wind_case is not None:  # only the CFD needs the union surface
+            phase("mesh snow surface")
             with timer.phase("mesh"):
                 points, triangles = self.scene.mesh_surface(self._cfd_voxel())
                 path = self.case_dir / SNOW_SURFACE
                 path.parent.mkdir(parents=True, exist_ok=True)
                 write_mesh(surface_mesh(points, triangles), path)
+            phase(f"wind ({self.props.wind.solver})")
         sampled, wind_info = self._wind_for(stage, timer, points)
         wind = self.props.wind_for_stage(stage)
+        params = stage_params(self.props, stage, self.domain)
+        erosion_info = None
+        if self.props.snowfall.erosion.enabled and sampled is not None:
+            phase("erosion")
+            with timer.phase("core"):
+                erosion_info = self._erode(stage, params)
 
-        def progress(p: dict[str, Any]) -> None:
-            if bar is not None:
-                bar.set_postfix(
-                    stage=stage,
-                    **{k: p[k] for k in ("packages", "collisions", "updates") if k in p},
+        phase("snow packages")
+        with (
+            tqdm(
+                desc=f"stage {stage} packages",
+                unit="pkg",
+                leave=False,
+                position=1,
+                disable=bar is None or bar.disable,
+            ) as packages,
+            timer.phase("core"),
+        ):
+
+            def progress(p: dict[str, Any]) -> None:
+                packages.total = p.get("packages_total", packages.total)
+                packages.n = p.get("packages", packages.n)  # emitted so far
+                packages.set_postfix(
+                    {k: p[k] for k in ("collisions", "slide_packages", "updates") if k in p},
+                    refresh=True,
                 )
 
-        with timer.phase("core"):
             core = self.scene.run_stage(
                 core_wind(wind, sampled),
-                stage_params(self.props, stage, self.domain),
+                params,
                 progress=progress,
                 trace=self.trace,
             )
+        phase("write outputs")
         with timer.phase("write"):
             self._write_stage(stage, sampled)
         entry = self._stage_entry(stage, core, wind_info, timer, before)
+        if erosion_info is not None:
+            entry["erosion"] = erosion_info
         self.stats["stages"].append(entry)
         write_json(self.snow_dir / STATS_FILE, self.stats)
         write_series(self.snow_dir, [s["stage"] for s in self.stats["stages"]])
         return entry
+
+    def _erode(self, stage: int, params: snow_core.StageParams) -> dict[str, Any]:
+        """Erode the snow where u* > u*t (Naaim law, coupler/friction.py); the eroded volume
+        becomes this stage's entrained packages (``params.entrain_*``)."""
+        props = self.props
+        faces = read_friction(self.case_dir, self.wind_case.time_name(stage))
+        seconds = props.snowfall.duration * HOURS / props.snowfall.stages
+        depth = eroded_depth(faces.u_star, props.snowfall.erosion, props.air_density, seconds)
+        info: dict[str, Any] = {
+            "faces": int(len(depth)),
+            "erodingFaces": int(np.count_nonzero(depth > 0)),
+            "maxUStar": float(faces.u_star.max()),
+            "maxDepth": float(depth.max()),
+            "volume": 0.0,
+            "packages": 0,
+        }
+        if not np.any(depth > 0):
+            return info  # nothing above the threshold: the stage runs exactly as without
+        voxel, radius = props.level_set.voxel_size, props.packages.radius
+        result = self.scene.erode(
+            np.ascontiguousarray(faces.centres),
+            np.ascontiguousarray(depth),
+            radius=float(np.sqrt(np.median(faces.areas))),
+            release_height=max((props.level_set.half_width + 1) * voxel, 2 * radius),
+            package_volume=4.0 / 3.0 * np.pi * radius**3,
+        )
+        params.entrain_positions = [tuple(p) for p in np.asarray(result["positions"]).tolist()]
+        params.entrain_volumes = np.asarray(result["volumes"]).tolist()
+        info.update(volume=float(result["volume"]), packages=len(params.entrain_volumes))
+        return info
 
     def _stage_entry(
         self, stage: int, core: dict, wind_info: dict, timer: StageTimer, before: float
