@@ -114,6 +114,7 @@ snow::Wind makeWind(double speed, std::array<double, 3> direction, double roughn
 nb::dict statsToDict(const snow::StageStats& s) {
   nb::dict d;
   d["emitted"] = s.emitted;
+  d["eroded"] = s.eroded;
   d["deposited"] = s.deposited;
   d["left"] = s.left;
   d["discarded"] = s.discarded;
@@ -140,7 +141,8 @@ nb::dict statsToDict(const snow::StageStats& s) {
 
 }  // namespace
 
-void bindFlakes(nb::module_& m);  // bindings/flakes.cpp (snowflakes, issue 6)
+void bindFlakes(nb::module_& m);   // bindings/flakes.cpp (snowflakes, issue 6)
+void bindErosion(nb::module_& m);  // bindings/erosion.cpp (Scene.erode, issue 8)
 
 NB_MODULE(snow_core, m) {
   m.doc() =
@@ -253,6 +255,9 @@ NB_MODULE(snow_core, m) {
       .def_rw("max_generations", &snow::StageParams::maxGenerations)
       .def_rw("max_flight_steps", &snow::StageParams::maxFlightSteps)
       .def_rw("max_slide_steps", &snow::StageParams::maxSlideSteps)
+      .def_rw("entrain_positions", &snow::StageParams::entrainPositions,
+              "extra packages (Scene.erode re-entrainment), emitted after the source ones")
+      .def_rw("entrain_volumes", &snow::StageParams::entrainVolumes, "their volumes [m^3]")
       .def("validate", &snow::StageParams::validate, "voxel_size"_a = 0.0,
            "Raise ValueError if a parameter is out of range for this voxel size.");
 
@@ -372,7 +377,7 @@ NB_MODULE(snow_core, m) {
           },
           "wind"_a, "params"_a, "progress"_a = nb::none(), "trace"_a = false,
           "Run one stage until every package settled; returns a dict of volumes [m^3] "
-          "(emitted = deposited + left + discarded + in_flight + sliding) and counters. "
+          "(emitted + eroded = deposited + left + discarded + in_flight + sliding) and counters. "
           "progress(dict) is called about every 0.5 s; Ctrl-C interrupts (the scene then holds "
           "the snow deposited so far).")
       .def(
@@ -504,4 +509,5 @@ NB_MODULE(snow_core, m) {
            "mask_voxels voxels) on a copy of the first snow grid: the global renormalisation "
            "the local update avoids (benchmark reference).");
   bindFlakes(m);
+  bindErosion(m);
 }

@@ -11,6 +11,7 @@
 #include <deque>
 
 #include "snow_core/deposit.h"
+#include "snow_core/erosion.h"
 #include "snow_core/level_set_update.h"
 #include "snow_core/motion.h"
 #include "snow_core/physics.h"
@@ -91,6 +92,7 @@ class StageRunner {
   double beta_ = 0, w_ = 0, vPkg_ = 0, vMin_ = 0, smallPool_ = 0, debt_ = 0;
   Vec3d lo_, hi_, down_, smallAt_{0.0}, smallN_{0, 0, 1};
   uint64_t nEmit_ = 0, emitted_ = 0, done_ = 0;
+  uint64_t nEntrain_ = 0;  // erosion packages, emitted after the nEmit_ source packages
   std::vector<Package> pk_;
   std::deque<uint32_t> queue_;
   std::vector<Deposit> buffer_;
@@ -105,9 +107,12 @@ void StageRunner::emit(Package& pk, uint32_t id) {
   drawFlyerProperties(model_, pk.rng, pk.f);
   const double a = pk.rng.uniform(), b = pk.rng.uniform();
   pk.f.x = vec(p_.sourceOrigin) + vec(p_.sourceU) * a + vec(p_.sourceV) * b;
+  const bool entrained = emitted_ >= nEmit_;
+  if (entrained) pk.f.x = vec(p_.entrainPositions[emitted_ - nEmit_]);
   // Enter at equilibrium with the local wind: falling at terminal speed.
   pk.f.u = wind_.velocity(pk.f.x) + down_ * model_.terminalSpeed(pk.f.uMax);
   pk.volume = st_.emitted > 0 ? p_.volume / double(nEmit_) : 0.0;
+  if (entrained) pk.volume = p_.entrainVolumes[emitted_ - nEmit_];
   pk.radius = p_.packageRadius;
 }
 
@@ -362,7 +367,7 @@ void StageRunner::report(bool force) {
   lastReport_ = Clock::now();
   Progress pr;
   pr.packagesDone = done_;
-  pr.packagesTotal = nEmit_;
+  pr.packagesTotal = nEmit_ + nEntrain_;
   pr.packagesEmitted = emitted_;
   pr.slidePackages = st_.slidePackages;
   pr.collisions = st_.collisions;
@@ -392,6 +397,8 @@ StageStats StageRunner::run() {
   nEmit_ = p_.volume > 0.0 ? uint64_t(std::ceil(p_.volume / vPkg_ - 1e-9)) : 0;
   if (nEmit_ > 50000000) throw std::invalid_argument("run_stage: more than 5e7 packages");
   st_.emitted = nEmit_ > 0 ? p_.volume : 0.0;
+  st_.eroded = validateEntrainment(p_);
+  nEntrain_ = p_.entrainPositions.size();
   if (p_.domainMin) {
     lo_ = vec(*p_.domainMin);
     hi_ = vec(*p_.domainMax);
@@ -430,7 +437,7 @@ StageStats StageRunner::run() {
       batch.push_back(queue_.front());
       queue_.pop_front();
     }
-    while (batch.size() < batchSize && emitted_ < nEmit_) {
+    while (batch.size() < batchSize && emitted_ < nEmit_ + nEntrain_) {
       const uint32_t id = uint32_t(pk_.size());
       pk_.emplace_back();
       emit(pk_.back(), id);

@@ -59,15 +59,20 @@ struct StageParams {
   int maxGenerations = 24;            ///< rest-volume re-emissions before a package is discarded
   int maxFlightSteps = 200000;
   int maxSlideSteps = 20000;
+  /// Extra packages (erosion re-entrainment, erosion.h): emitted after the source packages
+  /// at these positions with these volumes [m^3] (each at most a package's volume).
+  std::vector<std::array<double, 3>> entrainPositions;
+  std::vector<double> entrainVolumes;
 
   /// @throw std::invalid_argument naming the parameter and the accepted range.
   void validate(double voxelSize) const;
 };
 
-/// Volumes [m^3] and counters of one stage. emitted = deposited + left + discarded +
+/// Volumes [m^3] and counters of one stage. emitted + eroded = deposited + left + discarded +
 /// inFlight + sliding holds exactly (up to rounding).
 struct StageStats {
   double emitted = 0, deposited = 0, left = 0, discarded = 0, inFlight = 0, sliding = 0;
+  double eroded = 0;    ///< volume of the entrained packages (StageParams::entrainVolumes)
   double levelSet = 0;  ///< measured change of the snow-only volume (levelSetVolume)
   uint64_t packages = 0, slidePackages = 0, collisions = 0, updates = 0;
   uint64_t unstable = 0, cancelled = 0, released = 0, discardedPackages = 0;
@@ -158,6 +163,7 @@ class Scene {
 
  private:
   friend class StageRunner;
+  friend class Eroder;  // erosion.cpp
   struct Object {
     std::string name;
     FloatGrid::Ptr solid, snow;
