@@ -1,0 +1,158 @@
+"""CFD knobs on ``houses``: ``wind.cellSize``, ``wind.sampleSpacing`` (and, in the full run,
+``wind.iterations``) against the error they cost in the snow.
+
+Every point is a whole run (snappyHexMesh, simpleFoam, sampling, core, outputs). Error =
+L1 of depth.vti against the finest run of the sweep, relative to its mean depth, both
+averaged on 1 m cells first (the drift pattern around 4-6 m houses; ``errorRaster`` on the
+raster itself keeps the package-scale bumps); the finest settings with another seed give
+the seed-to-seed noise floor. The snowfall is small (a few thousand packages) so that the
+CFD dominates the run time, as it does in real cases. Writes benchmarks/results/cfd_knobs.json
+and cfd_knobs.png (``_quick`` with --quick).
+
+    PYTHONPATH=. python3 benchmarks/bench_cfd_knobs.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from benchmarks.common import (  # noqa: E402
+    SWEEP_COLUMNS,
+    Run,
+    l1_vs_reference,
+    plot_sweep,
+    run_point,
+    seed_noise,
+    table,
+    work_dir,
+    write_results,
+)
+
+CELL = 1.0  # [m] common grid of the comparison
+
+COLUMNS = SWEEP_COLUMNS[:4] + [
+    ("cells", "cells", "d"),
+    ("mesh s", "meshSeconds", ".1f"),
+    ("cfd s", "cfdSeconds", ".1f"),
+    ("sample s", "sampleSeconds", ".1f"),
+    ("core s", "coreSeconds", ".1f"),
+    ("packages", "packages", "d"),
+    ("left", "leftShare", ".1%"),
+    ("cfd MiB", "childPeakRssMiB", ".0f"),
+]
+
+
+def plan(quick: bool) -> dict:
+    if quick:
+        base = {
+            "snowfall.stages": 1,
+            "snowfall.depth": 0.01,  # ~700 packages of 0.15 m: cost figures, errors at noise
+            "levelSet.voxelSize": 0.1,
+            "packages.radius": 0.15,
+            "packages.minSlideRadius": 0.1,
+            "wind.iterations": 50,
+        }
+        return {
+            "base": base,
+            "cellSize": ([6.0, 4.0, 3.0], {"wind.sampleSpacing": 0.5}),
+            "sampleSpacing": ([1.0, 0.5, 0.25], {"wind.cellSize": 4.0}),
+            "iterations": None,
+        }
+    base = {
+        "snowfall.stages": 1,
+        "snowfall.depth": 0.03,  # ~6900 packages of 0.1 m
+        "levelSet.voxelSize": 0.05,
+    }
+    return {
+        "base": base,
+        "cellSize": ([4.0, 2.8, 2.0, 1.4], {"wind.sampleSpacing": 0.25}),
+        "sampleSpacing": ([1.0, 0.5, 0.25, 0.125], {"wind.cellSize": 2.0}),
+        "iterations": ([25, 50, 100, 200, 400], {"wind.cellSize": 2.0, "wind.sampleSpacing": 0.25}),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="3 points per knob, 50 iterations")
+    args = parser.parse_args()
+    cfg = plan(args.quick)
+    base = cfg["base"]
+    work = work_dir("cfd_knobs")
+    cache: dict[tuple, Run] = {}
+
+    def run(overrides: dict) -> Run:
+        key = tuple(sorted({**base, **overrides}.items()))
+        if key not in cache:
+            label = "_".join(f"{k.split('.')[-1]}{v}" for k, v in overrides.items())
+            cache[key] = run_point("houses", {**base, **overrides}, work, name=label)
+            r = cache[key]
+            print(
+                f"  houses {overrides}: {r.seconds:.1f} s, {r.cells} cells, {r.voxels} voxels,"
+                f" {r.packages} packages; {r.phase_seconds()}",
+                flush=True,
+            )
+        return cache[key]
+
+    result: dict = {"base": base, "compareCell": CELL, "sweeps": {}}
+    try:
+        for knob in ("cellSize", "sampleSpacing", "iterations"):
+            if not cfg[knob]:
+                continue
+            values, fixed = cfg[knob]
+            key = f"wind.{knob}"
+            runs = [run({**fixed, key: v}) for v in values]
+            ref = runs[-1]
+            rows = []
+            for v, r in zip(values, runs, strict=True):
+                ph = r.phase_seconds()
+                rows.append(
+                    {
+                        "setting": f"{v:g}",
+                        "knob": key,
+                        "error": l1_vs_reference(r, ref, CELL),
+                        "errorRaster": l1_vs_reference(r, ref),
+                        "meshSeconds": ph["mesh"],
+                        "cfdSeconds": ph["cfd"],
+                        "sampleSeconds": ph["sample"],
+                        "coreSeconds": ph["core"],
+                        "leftShare": r.volume("left") / r.volume("emitted"),
+                        **r.summary(),
+                    }
+                )
+            result["sweeps"][knob] = {"fixed": fixed, "rows": rows}
+        # Noise floor: the finest cellSize run with another seed (same wind, other packages).
+        values, fixed = cfg["cellSize"]
+        finest = run({**fixed, "wind.cellSize": values[-1]})
+        noise, _ = seed_noise(finest, work, CELL)
+        result["seedNoise"] = {"settings": {**fixed, "wind.cellSize": values[-1]}, **noise}
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    panels = []
+    for knob, data in result["sweeps"].items():
+        fixed = ", ".join(f"{k.split('.')[-1]} {v:g}" for k, v in data["fixed"].items())
+        print(f"\nhouses: wind.{knob} sweep ({fixed}; error: L1 vs finest on {CELL} m cells)")
+        print(table(data["rows"], COLUMNS))
+        panels.append(
+            {
+                "rows": [
+                    {"seconds": r["seconds"], "error": r["error"], "label": r["setting"]}
+                    for r in data["rows"]
+                ],
+                "floor": result["seedNoise"]["error"],
+                "ylabel": f"L1 vs finest / mean depth ({CELL:g} m cells)",
+                "title": f"houses: wind.{knob} ({fixed})",
+            }
+        )
+    n = result["seedNoise"]
+    print(f"\nseed-to-seed noise: {n['error']:.4f} (raster {n['errorRaster']:.4f})")
+    write_results("cfd_knobs", result, args.quick)
+    plot_sweep("cfd_knobs", args.quick, panels, "CFD knobs on houses: run time against drift error")
+
+
+if __name__ == "__main__":
+    main()
