@@ -112,7 +112,7 @@ def houses_scene() -> Scene:
             ),
             # Upwind of the houses: flakes falling from 6 m drift ~20 m before they land.
             snowfall=Snowfall(
-                depth=0.15,
+                depth=0.1,
                 stages=3,
                 source=Source((-40, -12, 6), (40, 0, 0), (0, 24, 0)),
             ),
