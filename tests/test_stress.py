@@ -51,7 +51,7 @@ def probe_points(scene, n=4000, seed=0):
     return lo + rng.random((n, 3)) * (hi - lo)
 
 
-def run_checked(scene, wind, p, label=""):
+def run_checked(scene, wind, p, label="", defer=False):
     """Run one stage and check every invariant; returns the stats.
 
     The invariants the core keeps are asserted. Those it does not keep yet on every scene
@@ -101,9 +101,15 @@ def run_checked(scene, wind, p, label=""):
     slope = scene.max_slope_deg() if stats["deposited"] > 0 else 0.0
     if slope > bound:
         gaps.append(f"slope {slope:.1f}° > bound {bound:.1f}°")
+    if defer:  # the caller asserts more first, then calls report_gaps
+        return stats, gaps
+    report_gaps(label, gaps)
+    return stats
+
+
+def report_gaps(label, gaps):
     if gaps:
         pytest.xfail(f"{label}: known gap (issue #3): " + "; ".join(gaps))
-    return stats
 
 
 def level_set_gaps(scene, label):
@@ -202,7 +208,7 @@ def test_many_small_updates_do_not_drift():
     source = ((-0.4, -0.4, 0.5), (0.8, 0.0, 0.0), (0.0, 0.8, 0.0))
     radius = 0.03
     p = params(1200 * 4.0 / 3.0 * math.pi * radius**3, source, radius=radius, update_every=1)
-    stats = run_checked(scene, CALM, p, "1000 updates")
+    stats, gaps = run_checked(scene, CALM, p, "1000 updates", defer=True)
     assert stats["updates"] >= 1000
     spacing = voxel
     n = int(1.8 / spacing)
@@ -212,6 +218,7 @@ def test_many_small_updates_do_not_drift():
     far = (np.abs(x) > 0.4 + 0.35) | (np.abs(y) > 0.4 + 0.35)  # beyond reach of any deposit
     assert np.abs(depth[far]).max() < 0.5 * voxel
     assert depth.sum() * spacing**2 == pytest.approx(stats["deposited"], rel=0.05)
+    report_gaps("1000 updates", gaps)
 
 
 @pytest.mark.stress_all
