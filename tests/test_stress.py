@@ -247,4 +247,6 @@ def test_random_scenes_keep_the_invariants(temperature, smoothness, radius, heig
     )
     wind = sc.Wind(speed=speed, reference_height=1.0)
     p = params(0.01, SOURCE_1M, radius=radius, temperature=temperature)
-    run_checked(scene, wind, p, f"T={temperature} C={smoothness} r={radius} U={speed}")
+    # The hard invariants only: a known-gap report would make hypothesis shrink toward it
+    # (hundreds of runs); the deterministic conditions above measure the gaps.
+    run_checked(scene, wind, p, f"T={temperature} C={smoothness} r={radius} U={speed}", defer=True)
