@@ -3,7 +3,7 @@
 
 Every point is a whole run (snappyHexMesh, simpleFoam, sampling, core, outputs). Error =
 L1 of depth.vti against the finest run of the sweep, relative to its mean depth, both
-averaged on 1 m cells first (the drift pattern around 4-6 m houses; ``errorRaster`` on the
+averaged on 2 m cells first (the drift pattern around 5-6 m houses; ``errorRaster`` on the
 raster itself keeps the package-scale bumps); the finest settings with another seed give
 the seed-to-seed noise floor. The snowfall is small (a few thousand packages) so that the
 CFD dominates the run time, as it does in real cases. Writes benchmarks/results/cfd_knobs.json
@@ -33,7 +33,7 @@ from benchmarks.common import (  # noqa: E402
     write_results,
 )
 
-CELL = 1.0  # [m] common grid of the comparison
+CELL = 2.0  # [m] common grid of the comparison (the houses are 5-6 m wide)
 
 COLUMNS = SWEEP_COLUMNS[:4] + [
     ("cells", "cells", "d"),
@@ -65,14 +65,16 @@ def plan(quick: bool) -> dict:
         }
     base = {
         "snowfall.stages": 1,
-        "snowfall.depth": 0.03,  # ~6900 packages of 0.1 m
-        "levelSet.voxelSize": 0.05,
+        "snowfall.depth": 0.15,  # the shipped depth in one stage: ~10 000 packages of 0.15 m
+        "levelSet.voxelSize": 0.1,
+        "packages.radius": 0.15,
+        "packages.minSlideRadius": 0.1,
     }
     return {
         "base": base,
         "cellSize": ([4.0, 2.8, 2.0, 1.4], {"wind.sampleSpacing": 0.25}),
-        "sampleSpacing": ([1.0, 0.5, 0.25, 0.125], {"wind.cellSize": 2.0}),
-        "iterations": ([25, 50, 100, 200, 400], {"wind.cellSize": 2.0, "wind.sampleSpacing": 0.25}),
+        "sampleSpacing": ([1.0, 0.5, 0.25], {"wind.cellSize": 2.0}),
+        "iterations": ([50, 100, 200, 400], {"wind.cellSize": 2.0, "wind.sampleSpacing": 0.25}),
     }
 
 

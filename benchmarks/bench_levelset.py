@@ -1,8 +1,9 @@
 """Level-set voxel size and package radius: run time against error (issue 7).
 
 - ``flat`` (bare 3 m x 3 m ground, no wind): error = RMS of depth.vti against the analytic
-  snowfall depth on raster points at least 0.5 m inside the ground's edges (where snow that
-  slides off the edge does not count); bias and standard deviation reported apart;
+  snowfall depth on raster points at least 0.35 m inside the source rectangle (which lies
+  inside the ground; snow near its edges is thinner by design); bias and standard deviation
+  reported apart;
 - ``sphere`` (thesis §4.1, no wind): error = L1 of the depth.vti difference against the
   finest run of the same sweep, relative to its mean depth; the same finest settings with
   another seed give the seed-to-seed noise floor.
@@ -36,7 +37,7 @@ from benchmarks.common import (  # noqa: E402
     write_results,
 )
 
-FLAT_MARGIN = 0.5  # [m] inside the ground's edges
+FLAT_MARGIN = 0.35  # [m] inside the source rectangle (lift circles spread its edges)
 SPHERE_CELL = 0.2  # [m] common grid the sphere's depth maps are averaged on before L1
 
 
@@ -64,9 +65,9 @@ def plan(quick: bool) -> dict:
             },
         }
     return {
-        "flat": {  # the shipped 2 stages, 0.2 m of snow
-            "base": {},
-            "depth": 0.2,
+        "flat": {  # 2 stages, 0.1 m of snow (as shipped)
+            "base": {"snowfall.stages": 2, "snowfall.depth": 0.1},
+            "depth": 0.1,
             "voxel": (0.04, [0.04, 0.03, 0.02, 0.015, 0.01]),
             "radius": (0.01, [0.1, 0.07, 0.05, 0.035, 0.025, 0.02]),
         },
@@ -79,10 +80,8 @@ def plan(quick: bool) -> dict:
 
 
 def flat_sweeps(cfg: dict, work: Path) -> dict:
-    depth = cfg["depth"]
-
     def error(run, _runs):
-        e = flat_rms(run, depth, FLAT_MARGIN)
+        e = flat_rms(run, FLAT_MARGIN)
         return {"error": e["rms"], **{f"flat_{k}": v for k, v in e.items()}}
 
     out = {}

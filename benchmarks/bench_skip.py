@@ -3,7 +3,7 @@
 1. Remesh tolerance (``houses``, several stages): ``wind.remeshTolerance 0`` (remesh and
    re-solve every stage) against the shipped 0.5 x surface cell (re-solve only when the snow
    surface moved that far). Error: L1 of the final depth.vti of the skipping run against the
-   always-solving run, relative to its mean depth, on 1 m cells.
+   always-solving run, relative to its mean depth, on 2 m cells.
 2. No CFD for a windless scene (``sphere``): ``wind.solver none`` against the same scene with
    simpleFoam at 0.01 m/s (what a run would cost if it did not skip the CFD for still air).
    Error: L1 between the two depth maps on 0.2 m cells; seed-to-seed noise alongside.
@@ -48,7 +48,7 @@ from benchmarks.common import (  # noqa: E402
     write_results,
 )
 
-HOUSES_CELL, SPHERE_CELL = 1.0, 0.2
+HOUSES_CELL, SPHERE_CELL = 2.0, 0.2
 
 
 def remesh(quick: bool, work: Path) -> dict:
@@ -66,12 +66,14 @@ def remesh(quick: bool, work: Path) -> dict:
         tolerances = (0.0, 0.5)
     else:
         base = {
-            "snowfall.stages": 5,
-            "snowfall.depth": 0.15,
-            "levelSet.voxelSize": 0.05,
+            "snowfall.stages": 4,
+            "snowfall.depth": 0.08,  # ~1400 packages of 0.15 m per stage
+            "levelSet.voxelSize": 0.1,
+            "packages.radius": 0.15,
+            "packages.minSlideRadius": 0.1,
             "wind.cellSize": 2.0,
         }
-        tolerances = (0.0, 0.25, 0.5, 1.0)
+        tolerances = (0.0, 0.5, 1.0, 2.0)
     rows = []
     runs = {}
     for tol in tolerances:
@@ -101,7 +103,10 @@ def remesh(quick: bool, work: Path) -> dict:
                 "load": r.load,
             }
         )
-    return {"base": base, "rows": rows, "compareCell": HOUSES_CELL}
+    # Noise floor: the always-solving run with another seed (the full run only; it costs a
+    # whole run).
+    noise = None if quick else seed_noise(always, work, HOUSES_CELL)[0]
+    return {"base": base, "rows": rows, "compareCell": HOUSES_CELL, "seedNoise": noise}
 
 
 def no_cfd(quick: bool, work: Path) -> dict:
@@ -284,11 +289,14 @@ def main() -> None:
                 ("stages", "stages", "d"),
                 ("speed-up", "speedup", ".2f"),
                 ("wind-phase speed-up", "cfdSpeedup", ".2f"),
-                ("L1 err (1 m)", "error", ".4f"),
+                ("L1 err (2 m)", "error", ".4f"),
                 ("L1 err raster", "errorRaster", ".4f"),
             ],
         )
     )
+    if result["remesh"]["seedNoise"]:
+        n = result["remesh"]["seedNoise"]
+        print(f"seed-to-seed noise (remeshTolerance 0): {n['error']:.4f}")
     print("\nno CFD for a windless scene (sphere): speed-up against simpleFoam at 0.01 m/s")
     print(
         table(
@@ -349,7 +357,8 @@ def main() -> None:
                     }
                     for r in rem
                 ],
-                "ylabel": "L1 vs always re-solve (1 m cells)",
+                "floor": (result["remesh"]["seedNoise"] or {}).get("error"),
+                "ylabel": "L1 vs always re-solve (2 m cells)",
                 "title": "houses: wind.remeshTolerance",
             },
             {
@@ -392,8 +401,11 @@ def plot_renormalise(rows: list[dict], quick: bool) -> None:
             xytext=(4, -10),
             fontsize=7,
         )
+    from matplotlib.ticker import NullFormatter
+
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("active voxels of the scene")
     ax.set_ylabel("ms per level-set update")
     ax.set_title("sphere: renormalise what changed vs the whole grid", fontsize=9)

@@ -52,8 +52,13 @@ def main() -> None:
     else:
         values = [3200, 1600, 800, 400, 200, 100, 50, 25, 10]
         sphere_base = {}  # shipped: 3 stages, 0.3 m, voxel 0.025, radius 0.05, updateEvery 100
-        flat_base = {"levelSet.voxelSize": 0.02, "packages.radius": 0.04}
-        flat_depth, flat_values = 0.2, [3200, 800, 200, 50, 10]
+        flat_base = {
+            "snowfall.stages": 2,
+            "snowfall.depth": 0.1,
+            "levelSet.voxelSize": 0.015,
+            "packages.radius": 0.03,
+        }
+        flat_depth, flat_values = 0.1, [3200, 800, 200, 50, 10]
     flat_base["packages.minSlideRadius"] = slide_radius(
         "flat", flat_base["packages.radius"], flat_base["levelSet.voxelSize"]
     )
@@ -74,7 +79,7 @@ def main() -> None:
         noise, _ = seed_noise(runs[-1], work, CELL)
 
         def flat_error(run, _runs):
-            e = flat_rms(run, flat_depth, 0.5)
+            e = flat_rms(run, 0.35)
             return {"error": e["rms"], **{f"flat_{k}": v for k, v in e.items()}}
 
         flat_rows, _ = sweep(

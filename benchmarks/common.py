@@ -138,6 +138,8 @@ class Run:
     origin: tuple[float, float]
     spacing: float
     load: tuple[float, float, float]
+    snowfall_depth: float = 0.0  # snowfall.depth of the case [m]
+    source_xy: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # x0, y0, x1, y1
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -243,6 +245,13 @@ def run_point(
     stats = json.loads((case / "snow" / "stats.json").read_text())
     last = stats["stages"][-1]["stage"]
     depth, origin, spacing = read_depth(case / "snow" / f"stage_{last:04d}" / "depth.vti")
+    from coupler.config import load_properties
+
+    props = load_properties(case)
+    src = props.snowfall.source
+    corners = np.array([src.origin]) + np.array([[0, 0], [1, 0], [0, 1], [1, 1]]) @ np.array(
+        [src.u, src.v]
+    )
     run = Run(
         scene,
         dict(overrides),
@@ -254,6 +263,11 @@ def run_point(
         origin,
         spacing,
         tuple(round(x, 2) for x in load),
+        props.snowfall.depth,
+        (
+            *(float(c) for c in corners.min(axis=0)[:2]),
+            *(float(c) for c in corners.max(axis=0)[:2]),
+        ),
     )
     if not keep:
         shutil.rmtree(case, ignore_errors=True)
@@ -270,20 +284,23 @@ def grid_xy(run: Run) -> tuple[np.ndarray, np.ndarray]:
     return x, y
 
 
-def flat_rms(run: Run, depth: float, margin: float, cell: float = 0.2) -> dict[str, float]:
-    """Depth against the analytic snowfall ``depth`` on raster points ``margin`` inside the
-    ground's edges: RMS error, mean bias and standard deviation [m], relative RMS; and the
-    RMS of the depth averaged over ``cell`` squares first (``rmsCell``: non-uniformity at
-    a scale above the package bumps)."""
+def flat_rms(run: Run, margin: float, cell: float = 0.2) -> dict[str, float]:
+    """Depth against the analytic snowfall depth (the case's ``snowfall.depth``) on raster
+    points at least ``margin`` inside the source rectangle (and the raster): RMS error, mean
+    bias and standard deviation [m], relative RMS; and the RMS of the depth averaged over
+    ``cell`` squares first (``rmsCell``: non-uniformity above the package scale)."""
+    depth = run.snowfall_depth
     x, y = grid_xy(run)
-    lo, hi = grid_xy_bounds(run)
-    inside_x = (x >= lo[0] + margin) & (x <= hi[0] - margin)
-    inside_y = (y >= lo[1] + margin) & (y <= hi[1] - margin)
+    rlo, rhi = grid_xy_bounds(run)
+    x0, y0, x1, y1 = run.source_xy
+    lo = (max(x0, rlo[0]) + margin, max(y0, rlo[1]) + margin)
+    hi = (min(x1, rhi[0]) - margin, min(y1, rhi[1]) - margin)
+    inside_x = (x >= lo[0]) & (x <= hi[0])
+    inside_y = (y >= lo[1]) & (y <= hi[1])
     d = run.depth[np.ix_(inside_x, inside_y)]
     rms = float(np.sqrt(np.mean((d - depth) ** 2)))
-    inner_lo = (lo[0] + margin, lo[1] + margin)
-    shape = (int((hi[0] - lo[0] - 2 * margin) / cell), int((hi[1] - lo[1] - 2 * margin) / cell))
-    cells, filled = block_average(run, inner_lo, cell, shape)
+    shape = (int((hi[0] - lo[0]) / cell), int((hi[1] - lo[1]) / cell))
+    cells, filled = block_average(run, lo, cell, shape)
     return {
         "rms": rms,
         "relativeRms": rms / depth,
@@ -292,6 +309,7 @@ def flat_rms(run: Run, depth: float, margin: float, cell: float = 0.2) -> dict[s
         "rmsCell": float(np.sqrt(np.mean((cells[filled] - depth) ** 2))),
         "cell": cell,
         "analyticDepth": depth,
+        "region": [lo[0], lo[1], hi[0], hi[1]],
     }
 
 
