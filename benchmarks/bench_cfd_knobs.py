@@ -15,6 +15,7 @@ and cfd_knobs.png (``_quick`` with --quick).
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import sys
 from pathlib import Path
@@ -22,6 +23,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks.common import (  # noqa: E402
+    RESULTS,
     SWEEP_COLUMNS,
     Run,
     l1_vs_reference,
@@ -81,7 +83,12 @@ def plan(quick: bool) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 points per knob, 50 iterations")
+    parser.add_argument("--replot", action="store_true", help="tables and PNG from the JSON")
     args = parser.parse_args()
+    if args.replot:
+        name = f"cfd_knobs{'_quick' if args.quick else ''}.json"
+        show(json.loads((RESULTS / name).read_text()), args.quick)
+        return
     cfg = plan(args.quick)
     base = cfg["base"]
     work = work_dir("cfd_knobs")
@@ -134,6 +141,14 @@ def main() -> None:
         result["seedNoise"] = {"settings": {**fixed, "wind.cellSize": values[-1]}, **noise}
     finally:
         shutil.rmtree(work, ignore_errors=True)
+    write_results("cfd_knobs", result, args.quick)
+    show(result, args.quick)
+
+
+def show(result: dict, quick: bool) -> None:
+    """Print the tables and draw cfd_knobs.png. The x axis is the wind phases' seconds
+    (mesh + cfd + sample: what the knob buys); the core's share, the same work in every run
+    but sensitive to the load of a shared machine, is in the tables."""
     panels = []
     for knob, data in result["sweeps"].items():
         fixed = ", ".join(f"{k.split('.')[-1]} {v:g}" for k, v in data["fixed"].items())
@@ -142,18 +157,22 @@ def main() -> None:
         panels.append(
             {
                 "rows": [
-                    {"seconds": r["seconds"], "error": r["error"], "label": r["setting"]}
+                    {
+                        "seconds": r["meshSeconds"] + r["cfdSeconds"] + r["sampleSeconds"],
+                        "error": r["error"],
+                        "label": r["setting"],
+                    }
                     for r in data["rows"]
                 ],
                 "floor": result["seedNoise"]["error"],
+                "xlabel": "wind seconds (mesh + cfd + sample)",
                 "ylabel": f"L1 vs finest / mean depth ({CELL:g} m cells)",
                 "title": f"houses: wind.{knob} ({fixed})",
             }
         )
     n = result["seedNoise"]
     print(f"\nseed-to-seed noise: {n['error']:.4f} (raster {n['errorRaster']:.4f})")
-    write_results("cfd_knobs", result, args.quick)
-    plot_sweep("cfd_knobs", args.quick, panels, "CFD knobs on houses: run time against drift error")
+    plot_sweep("cfd_knobs", quick, panels, "CFD knobs on houses: wind run time against drift error")
 
 
 if __name__ == "__main__":

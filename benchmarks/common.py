@@ -562,10 +562,13 @@ def plot_sweep(
             lo, hi = min(xs_all), max(xs_all)
             pad = 0.15 * (hi - lo) if hi > lo else 0.15 * hi
             ax.set_xlim(max(lo - pad, lo / 1.3), hi + pad)
-        from matplotlib.ticker import NullFormatter
+        from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-        ax.xaxis.set_minor_formatter(NullFormatter())
-        ax.yaxis.set_minor_formatter(NullFormatter())
+        for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+            if scale == "log":
+                axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+                axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+                axis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(panel.get("xlabel", "run time [s]"))
         ax.set_ylabel(panel.get("ylabel", "error"))
         ax.set_title(panel.get("title", ""), fontsize=9)
