@@ -12,9 +12,18 @@ import numpy as np
 import pytest
 
 import coupler.stages
+from coupler.config import load_properties
 from coupler.errors import RunError
+from coupler.scenes import Shape, mesh_object, scene_names, write_scene
 from coupler.stages import run_case
-from coupler.surfaces import SurfaceError, load_closed_surface
+from coupler.surfaces import (
+    GENERATED_SURFACE,
+    TRI_SURFACE_DIR,
+    SurfaceError,
+    load_closed_surface,
+    self_intersections,
+)
+from coupler.wind_case import SURFACE_NAME
 
 TINY = {
     "snowfall.stages": 2,
@@ -114,3 +123,87 @@ def test_empty_and_non_manifold_surfaces_are_rejected(tmp_path: Path):
     meshio.write(path, meshio.Mesh(points, [("triangle", fins)]))
     with pytest.raises(SurfaceError, match="fins.stl.*shared by more than two"):
         load_closed_surface(path)
+
+
+def _box(lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """A closed, outward-oriented box of 12 triangles."""
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    points = np.array(
+        [[x, y, z] for z in (z0, z1) for y in (y0, y1) for x in (x0, x1)], dtype=float
+    )
+    quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    triangles = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    return points, triangles
+
+
+def _write_boxes(path: Path, *boxes) -> Path:
+    """Several boxes as separate shells of one STL, as a CAD export of unjoined parts does."""
+    points, triangles = [], []
+    for lo, hi in boxes:
+        p, t = _box(lo, hi)
+        triangles.append(t + sum(len(q) for q in points))
+        points.append(p)
+    meshio.write(path, meshio.Mesh(np.vstack(points), [("triangle", np.vstack(triangles))]))
+    return path
+
+
+def test_overlapping_boxes_in_one_stl_are_rejected_with_the_file_and_the_fix(tmp_path: Path):
+    path = _write_boxes(tmp_path / "overlap.stl", ((0, 0, 0), (1, 1, 1)), ((0.5,) * 3, (1.5,) * 3))
+    points, triangles = load_closed_surface(path, check_self_intersection=False)  # closed
+    crossing = self_intersections(points, triangles)
+    assert len(crossing) >= 6
+    # The crossing triangles are the faces of each box that enter the other one.
+    assert crossing.min() >= 0.0 and crossing.max() <= 1.5
+    assert crossing.max(axis=(1, 2)).min() >= 1.0 and crossing.min(axis=(1, 2)).max() <= 0.5
+    with pytest.raises(SurfaceError) as error:
+        load_closed_surface(path)
+    message = str(error.value)
+    assert "overlap.stl: the surface intersects itself" in message
+    assert f"{len(crossing)} of 24 triangles" in message
+    assert "boolean union" in message and "its own entry in snowProperties objects" in message
+
+
+def test_self_intersecting_surface_stops_a_run_before_any_work(case_factory):
+    case = case_factory("flat", **TINY)
+    # A hut sunk into the ground slab, exported with the ground as one unjoined file.
+    _write_boxes(
+        case / "constant" / "triSurface" / "ground.stl",
+        ((-1.5, -1.5, -0.5), (1.5, 1.5, 0.0)),
+        ((-0.3, -0.3, -0.2), (0.3, 0.3, 0.5)),
+    )
+    with pytest.raises(SurfaceError, match="ground.stl: the surface intersects itself"):
+        run_case(case, show_progress=False)
+    assert not (case / "snow").exists()
+
+
+def test_clean_closed_surfaces_pass_the_self_intersection_check(tmp_path: Path):
+    apart = _write_boxes(tmp_path / "apart.stl", ((0, 0, 0), (1, 1, 1)), ((2, 0, 0), (3, 1, 1)))
+    points, triangles = load_closed_surface(apart)
+    assert len(triangles) == 24 and len(self_intersections(points, triangles)) == 0
+    # A boolean union of the same overlapping shapes (gmsh OCC fuse) is clean.
+    points, triangles = mesh_object(
+        [Shape("sphere", (0, 0, 0), 1.0), Shape("box", (0.3, -0.5, -0.5), (1.5, 1.0, 1.0))], 0.1
+    )
+    union = tmp_path / "union.stl"
+    meshio.write(union, meshio.Mesh(points, [("triangle", triangles)]))
+    points, triangles = load_closed_surface(union)
+    assert len(self_intersections(points, triangles)) == 0
+
+
+@pytest.mark.parametrize("name", scene_names())
+def test_builtin_scene_surfaces_do_not_intersect_themselves(tmp_path: Path, name: str):
+    write_scene(tmp_path, name)
+    for obj in load_properties(tmp_path).objects.values():
+        points, triangles = load_closed_surface(
+            tmp_path / TRI_SURFACE_DIR / obj.surface, check_self_intersection=False
+        )
+        assert len(self_intersections(points, triangles)) == 0, obj.surface
+
+
+def test_the_coupler_cfd_surface_is_not_checked_for_self_intersection(tmp_path: Path):
+    assert GENERATED_SURFACE == SURFACE_NAME
+    boxes = ((0, 0, 0), (1, 1, 1)), ((0.5,) * 3, (1.5,) * 3)
+    path = _write_boxes(tmp_path / GENERATED_SURFACE, *boxes)
+    load_closed_surface(path)  # adaptive volumeToMesh output may cross by a fraction of a voxel
+    with pytest.raises(SurfaceError, match="intersects itself"):
+        load_closed_surface(path, check_self_intersection=True)
