@@ -209,15 +209,11 @@ class StageLoop:
         # to land on.
         reach = self.scene_box.union(source)
         self.domain = Box(reach.lo.copy(), reach.hi + np.array([0.0, 0.0, 5.0]))
-        winds = self._stage_winds()
-        if any(w.enabled for w in winds):
-            if len({(w.speed, w.direction) for w in winds}) > 1:
-                raise RunError(
-                    f"{self.case_dir}: snowfall.windSchedule changes the wind between stages, "
-                    "which the CFD driver cannot do yet (issue #8); remove windSchedule or use "
-                    "wind.solver none"
-                )
-            self.wind_case = WindCase(self.case_dir, self.props.wind, np=np_ranks)
+        enabled = [w for w in self._stage_winds() if w.enabled]
+        if enabled:
+            # A windSchedule may change the wind between stages: the box and inlet are made
+            # for the first windy stage here and re-made for each new wind (_wind_for).
+            self.wind_case = WindCase(self.case_dir, enabled[0], np=np_ranks)
             # Convention of every scene: the ground's top face is z = 0.
             self.wind_case.prepare(tuple(lo), tuple(hi), ground_level=0.0)
 
@@ -322,10 +318,13 @@ class StageLoop:
         info: dict[str, Any] = {"remeshed": False, "reason": "no wind", "surfaceMoved": 0.0}
         if not wind.enabled:
             return None, info
+        warm_start = True
         if self.last_wind is None or self.last_solve_points is None:
             reason = "first solve"
         elif wind != self.last_solve_wind:
-            reason = "wind changed"
+            # Never reuse (nor warm-start from) a wind solved for another direction or speed.
+            reason = f"wind changed: {describe_wind(self.last_solve_wind)} → {describe_wind(wind)}"
+            warm_start = False
         else:
             moved = surface_moved(self.last_solve_points, points)
             info["surfaceMoved"] = moved
@@ -336,7 +335,10 @@ class StageLoop:
                 self.wind_case.reuse(stage)  # ParaView still sees one time per stage
                 return self.last_wind, info
         with timer.phase("cfd"):
-            solve = self.wind_case.solve(self.case_dir / SNOW_SURFACE, stage)
+            changed = self.wind_case.retarget(wind)
+            if changed:
+                reason += f" (new {changed})"
+            solve = self.wind_case.solve(self.case_dir / SNOW_SURFACE, stage, warm_start)
         timer.seconds["mesh"] += solve.seconds_mesh
         timer.seconds["cfd"] -= solve.seconds_mesh
         with timer.phase("sample"):
@@ -445,6 +447,7 @@ class StageLoop:
     def _stage_entry(
         self, stage: int, core: dict, wind_info: dict, timer: StageTimer, before: float
     ) -> dict:
+        wind = self.props.wind_for_stage(stage)
         volume = {
             "emitted": core["emitted"],
             "eroded": core.get("eroded", 0.0),
@@ -465,6 +468,8 @@ class StageLoop:
             "updates": core["updates"],
             "remeshed": wind_info["remeshed"],
             "windReason": wind_info["reason"],
+            "windSpeed": wind.speed if wind.enabled else 0.0,
+            "windDirection": list(wind.direction),
             "windStage": self.last_wind_stage if self.last_wind is not None else stage,
             "snowSha1": file_sha1(stage_dir(self.case_dir, stage) / "snow.vdb"),
             "cells": self.last_cells if wind_info["reason"] != "no wind" else 0,
@@ -525,6 +530,13 @@ class StageLoop:
                 if on_stage is not None:
                     on_stage(entry)
         return self.stats
+
+
+def describe_wind(wind: Wind | None) -> str:
+    """``3 m/s (1 0 0)``: a stage's wind as windReason names it."""
+    if wind is None:
+        return "none"
+    return f"{wind.speed:g} m/s ({' '.join(f'{c:g}' for c in wind.direction)})"
 
 
 def summary_line(entry: dict[str, Any]) -> str:

@@ -187,6 +187,8 @@ class WindCase:
         self.height = 0.0  # H, the tallest object above the ground
         self._cells: tuple[int, int, int] = (0, 0, 0)
         self._refinement_box: tuple[np.ndarray, np.ndarray] | None = None
+        self._scene: tuple[np.ndarray, np.ndarray] | None = None  # what prepare() sized
+        self._prepared_for: tuple[float, tuple[float, ...]] | None = None  # (speed, direction)
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -213,6 +215,7 @@ class WindCase:
         (self.case_dir / FOAM_MARKER).touch()
         lo = np.asarray(scene_min, dtype=float)
         hi = np.asarray(scene_max, dtype=float)
+        self._scene = (lo.copy(), hi.copy())
         self.ground_level = float(ground_level)
         self.height = float(hi[2] - ground_level)
         if self.height <= 0.0:
@@ -282,6 +285,33 @@ class WindCase:
             block["boundary"] = boundary
         self._write_abl(self.case_dir / "0.orig" / "include")
         run_app(self.case_dir, "blockMesh")
+        self._prepared_for = (float(self.wind.speed), tuple(float(c) for c in d))
+
+    def retarget(self, wind: WindLike) -> str | None:
+        """Switch to another wind (a ``snowfall.windSchedule`` stage) before :meth:`solve`.
+
+        A new horizontal direction re-sizes and re-orients the blockMesh box (inlet, outlet
+        and sides follow the wind, see :meth:`prepare`) and runs blockMesh again; a new speed
+        only rewrites the ABL inlet (``0.orig/include``). Returns what changed (``None`` when
+        the box and inlet already fit ``wind``). Usage::
+
+            wc.retarget(props.wind_for_stage(1))
+            wc.solve(surface, stage=1, warm_start=False)
+        """
+        if self._scene is None or self._prepared_for is None:
+            raise RuntimeError("WindCase.retarget: call prepare() first")
+        speed, direction = self._prepared_for
+        new_direction = tuple(float(c) for c in horizontal_direction(wind.direction))
+        self.wind = wind
+        if np.allclose(new_direction, direction, atol=1e-9):
+            if float(wind.speed) == speed:
+                return None
+            self._write_abl(self.case_dir / "0.orig" / "include")
+            self._prepared_for = (float(wind.speed), direction)
+            return "inlet speed"
+        lo, hi = self._scene
+        self.prepare(tuple(lo), tuple(hi), ground_level=self.ground_level)
+        return "domain box and inlet direction"
 
     def _write_abl(self, include: Path) -> None:
         """ABLConditions and initialConditions from the wind (Richards & Hoxey 1993)."""
@@ -352,11 +382,12 @@ class WindCase:
         return previous
 
     # ------------------------------------------------------------------ solve
-    def solve(self, surface_stl: Path, stage: int) -> SolveInfo:
+    def solve(self, surface_stl: Path, stage: int, warm_start: bool = True) -> SolveInfo:
         """Mesh ``surface_stl`` with snappyHexMesh and solve the wind of stage ``stage``.
 
         The initial fields are the previous stage's wind mapped onto the new mesh (mapFields),
-        or the template's uniform start on the first stage. The result is published as time
+        or the inlet's log-law profile on the first stage and with ``warm_start=False`` (a
+        wind of another direction or speed must not seed this one). The result is published as time
         ``stage + 1`` of the case root with its own polyMesh. Raises FoamError naming the
         failed step: a non-closed surface, locationInMesh inside a solid, a broken mesh,
         a fatal error, a crash or a diverging run.
@@ -388,7 +419,7 @@ class WindCase:
 
         t0 = time.perf_counter()
         shutil.copytree(work / "0.orig", work / "0")
-        previous = self._previous_time(stage)
+        previous = self._previous_time(stage) if warm_start else None
         if previous is not None:
             run_app(
                 work,

@@ -9,7 +9,7 @@ import pyvista as pv
 
 import snow_core
 from coupler.config import Erosion
-from coupler.friction import eroded_depth, erosion_flux
+from coupler.friction import eroded_depth, erosion_flux, read_friction
 from coupler.scenes import box, mesh_object
 from coupler.stages import run_case
 
@@ -234,3 +234,94 @@ def test_stage_loop_erosion_closes_and_threshold_above_every_ustar_changes_nothi
     assert eroded > 0.0
     for stage in range(2):
         assert depth_of(on, stage).min() >= 0.0
+
+
+def nearest(sites: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """Index of the nearest of ``sites`` (N, 2) for each of ``queries`` (M, 2), brute force."""
+    out = np.empty(len(queries), dtype=np.int64)
+    for a in range(0, len(queries), 2048):
+        d = ((queries[a : a + 2048, None, :] - sites[None, :, :]) ** 2).sum(axis=-1)
+        out[a : a + 2048] = d.argmin(axis=1)
+    return out
+
+
+def low_friction(case, stage: int):
+    """Centres (x, y) and u* of the wall faces within 0.3 m of the ground, stage ``stage``."""
+    faces = read_friction(case, str(stage + 1))
+    low = faces.centres[:, 2] < 0.3
+    return faces.centres[low, :2], faces.u_star[low]
+
+
+@pytest.mark.cfd
+def test_wind_schedule_resolves_each_new_direction_and_erodes_where_it_blows(case_factory):
+    """windSchedule with CFD: stage 1's wind turns from +x to +y. Its box and inlet are made
+    for +y and solved cold (never the +x wind), its friction pattern is stage 0's rotated by
+    90°, and erosion takes the snow stage 0 left where the *new* wind exceeds u*t."""
+    u_t = 0.12  # the tiny mesh's open-ground u* is ~0.145 m/s, ~0.06-0.10 in the wake
+    case = case_factory(
+        "cube",
+        **TINY_CUBE,
+        **{
+            "snowfall.windSchedule": [
+                {"speed": 3.0, "direction": [1.0, 0.0, 0.0]},
+                {"speed": 3.0, "direction": [0.0, 1.0, 0.0]},
+            ],
+            "snowfall.erosion.enabled": True,
+            "snowfall.erosion.uStarThreshold": u_t,
+            "snowfall.erosion.A": 0.02,  # ~30× the default, so one tiny stage erodes cm
+        },
+    )
+    first, second = run_case(case, show_progress=False)["stages"]
+    assert first["windReason"] == "first solve"
+    assert second["remeshed"] is True and second["windStage"] == 1
+    assert second["windReason"].startswith("wind changed: 3 m/s (1 0 0) → 3 m/s (0 1 0)")
+    assert "domain box" in second["windReason"]
+    assert second["windDirection"] == [0.0, 1.0, 0.0]
+    assert not (case / "wind" / "stage_0001" / "log.mapFields").exists()  # cold start
+    assert (case / "wind" / "stage_0000" / "log.simpleFoam").is_file()
+
+    # The CFD box follows the wind: 15 H of downstream padding along +y instead of +x
+    # (H = 1.08 m, the cube plus a voxel band; ground edges at ±5 m; 0.7 m cells).
+    reader = pv.POpenFOAMReader(case / "case.foam")
+    extents = []
+    for t in (1.0, 2.0):
+        reader.set_active_time_value(t)
+        extents.append(np.asarray(reader.read()["internalMesh"].bounds))
+    for (xlo, xhi, ylo, yhi, _, _), (downstream, side) in zip(
+        extents, (("x", "y"), ("y", "x")), strict=True
+    ):
+        span = {"x": (xlo, xhi), "y": (ylo, yhi)}
+        assert span[downstream][1] - 5.0 == pytest.approx(15 * 1.08, abs=0.8)
+        assert span[downstream][0] + 5.0 == pytest.approx(-5 * 1.08, abs=0.8)
+        assert span[side][1] - 5.0 == pytest.approx(5 * 1.08, abs=0.8)
+
+    # Mean sampled wind direction: the schedule's, within 3°.
+    for entry, expected in ((first, 0.0), (second, 90.0)):
+        wind = pv.read(case / "snow" / f"stage_{entry['stage']:04d}" / "wind.vti")
+        u = np.asarray(wind.point_data["U"])[np.asarray(wind.point_data["fluid_mask"]) > 0]
+        mean = u.mean(axis=0)
+        assert np.degrees(np.arctan2(mean[1], mean[0])) == pytest.approx(expected, abs=3.0)
+        assert np.linalg.norm(mean[:2]) > 0.5 * 3.0
+
+    # Ground friction near the cube: stage 1's is stage 0's turned by 90° (the wake moved
+    # from +x to +y). Measured on this mesh: r = 0.87 rotated against -0.26 unrotated.
+    raster = pv.read(case / "snow" / "stage_0000" / "depth.vti")
+    xy = np.asarray(raster.points)[:, :2]
+    ring = (np.abs(xy).max(axis=1) < 3.0) & (np.hypot(xy[:, 0], xy[:, 1]) > 0.6)
+    c0, u0 = low_friction(case, 0)
+    c1, u1 = low_friction(case, 1)
+    at1 = u1[nearest(c1, xy[ring])]
+    turned = u0[nearest(c0, np.column_stack([xy[ring, 1], -xy[ring, 0]]))]  # u0(R⁻¹ p)
+    unturned = u0[nearest(c0, xy[ring])]
+    r_turned = np.corrcoef(at1, turned)[0, 1]
+    r_unturned = np.corrcoef(at1, unturned)[0, 1]
+    assert r_turned > 0.7 and r_turned > r_unturned + 0.3, (r_turned, r_unturned)
+
+    # The snow stage 0 left is re-shaped: stage 1 erodes it, and where its depth dropped by
+    # more than half a voxel (deposition only ever adds), the new wind's u* exceeds u*t.
+    assert second["volume"]["eroded"] > 0.01 * second["volume"]["emitted"]
+    d0, d1 = depth_of(case, 0), depth_of(case, 1)
+    dropped = d1 < d0 - 0.5 * TINY_CUBE["levelSet.voxelSize"]
+    assert dropped.sum() > 100
+    share = np.mean(u1[nearest(c1, xy[dropped])] > u_t)
+    assert share > 0.85, share  # measured 0.94 (the rest: within a face of the threshold)
