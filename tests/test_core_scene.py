@@ -44,6 +44,19 @@ def test_deposit_matches_collision_shape(c):
     assert pts[:, 2].max() == pytest.approx(h * (1 - c / 2), abs=0.02)  # a cone tip: 1 voxel
 
 
+@pytest.mark.parametrize("flank_deg", [45.0, 74.6])
+def test_max_slope_reads_an_exact_cone(flank_deg):
+    # A C = 0 cone (5 voxels base radius) has one flank slope everywhere. Its marching-cubes
+    # facets scatter by +-10 deg at 75 deg (p99 84 deg); the level-set normal must not.
+    scene = sc.Scene(voxel_size=0.01, half_width=3)
+    scene.add_object("ground", *box((-0.5, -0.5, -0.2), (0.5, 0.5, 0)), 0.0)
+    r = 0.05
+    scene.apply_deposit(
+        "ground", (0.003, 0.001, 0), (0, 0, 1), r * np.tan(np.radians(flank_deg)), r
+    )
+    assert scene.max_slope_deg() == pytest.approx(flank_deg, abs=1.5)  # measured +1.4, +0.4
+
+
 def test_mesh_surface_resampled():
     scene = ground_scene()
     scene.add_object("ball", *icosphere((0, 0, 0.3), 0.25, 3), 0.5)

@@ -140,12 +140,20 @@ double Scene::maxSlopeDeg() const {
                         const Vec3d cen = (a + b + c) / 3.0;
                         // Free surface only: at least two voxels from every solid.
                         if (solid.phi(cen) < 2.0 * dx_) continue;
-                        Vec3d n = (b - a).cross(c - a);
-                        const double area = 0.5 * n.length();
+                        const Vec3d facet = (b - a).cross(c - a);
+                        const double area = 0.5 * facet.length();
                         if (area <= 0.0) continue;
+                        // The slope is that of the level set's normal at the facet: the
+                        // facets of the dual-contoured mesh scatter by +-10 deg on steep
+                        // faces (an exact 74.6 deg cone reads 84 deg), the central-difference
+                        // gradient of the distance field does not.
+                        Vec3d n = snow.grad(cen);
+                        if (n.length() < 0.5) {  // medial axis: fall back to the facet
+                          n = facet.unitSafe();
+                          if (n.dot(snow.grad(cen)) < 0.0) n = -n;
+                        }
                         n.normalize();
-                        if (n.dot(snow.grad(cen)) < 0.0) n = -n;  // outward
-                        if (n.z() <= 0.0) continue;               // faces up only
+                        if (n.z() <= 0.0) continue;  // faces up only
                         faces[f] = Face{std::acos(std::min(1.0, n.z())) * 180.0 / M_PI, area};
                       }
                     });

@@ -142,6 +142,8 @@ class Scene {
   MeshData meshSurface(double voxelSize, double adaptivity) const;
   double snowVolume() const;
   std::vector<double> depthRaster(double ox, double oy, double spacing, int nx, int ny) const;
+  /// 99th area-weighted percentile of the free snow-only surface's slope [deg] (DESIGN.md),
+  /// with each facet's slope taken from the level-set normal at its centroid.
   double maxSlopeDeg() const;
   uint64_t voxelCount() const;
   /// World bounds of the union snow union solid; false when the scene is empty.
