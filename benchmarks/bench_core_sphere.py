@@ -2,7 +2,8 @@
 effective resolution (voxel 2 m / 128 = 1.5625 cm), run to saturation, then the cost of a
 level-set update at 128^3, 256^3 and 512^3 effective.
 
-Prints a summary and writes benchmarks/results/core_sphere.json. Run:
+Prints a summary and writes benchmarks/results/core_sphere.json (core_sphere_quick.json with
+--quick, so a quick run never replaces the full figures). Run:
     PYTHONPATH=build/dev-core:. python3 benchmarks/bench_core_sphere.py [--quick]
 """
 
@@ -20,7 +21,7 @@ from core_meshes import box, icosphere  # noqa: E402
 
 import snow_core as sc  # noqa: E402
 
-OUT = Path(__file__).parent / "results" / "core_sphere.json"
+RESULTS = Path(__file__).parent / "results"
 CALM = sc.Wind(speed=0.0)
 
 
@@ -152,7 +153,8 @@ def main() -> None:
     voxel, radius = 2.0 / 128, 0.05
     print(f"snow_core {sc.openvdb_version()}: sphere r=1 m, voxel {voxel:.4f} m (128^3 effective)")
     result = {"openvdb": sc.openvdb_version(), "saturation": [], "update_scaling": []}
-    for t in (-8.0, -2.0):
+    # --quick: one temperature, two stages (about 4 min at load 6 with both, half of that now).
+    for t in (-8.0,) if quick else (-8.0, -2.0):
         result["saturation"].append(saturation(t, voxel, radius, 0.15, 2 if quick else 6))
         s = result["saturation"][-1]
         print(
@@ -162,9 +164,10 @@ def main() -> None:
         )
     print("update cost vs resolution (same snowfall):")
     result["update_scaling"] = update_scaling(radius, quick)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(result, indent=1))
-    print(f"wrote {OUT}")
+    out = RESULTS / f"core_sphere{'_quick' if quick else ''}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"quick": quick, **result}, indent=1))
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

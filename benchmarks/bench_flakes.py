@@ -2,7 +2,8 @@
 and pisoFoam seconds per frame of the transient wind on a small scene.
 
 Target: 10k flakes x 300 frames in under 2 minutes on 2 cores, CFD excluded (the thesis took
-45 min for 512 flakes x 300 frames in 2006). Writes ``benchmarks/results/flakes.json``.
+45 min for 512 flakes x 300 frames in 2006). Writes ``benchmarks/results/flakes.json``
+(``flakes_quick.json`` with --quick).
 
     python benchmarks/bench_flakes.py [--quick] [--no-cfd]
 """
@@ -25,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 import snow_core as sc  # noqa: E402
 
-RESULTS = ROOT / "benchmarks" / "results" / "flakes.json"
+RESULTS = ROOT / "benchmarks" / "results"
 FPS = 30.0
 
 
@@ -192,9 +193,10 @@ def main() -> int:
     for r in rows:
         ms = r["secondsPerFrame"] * 1e3
         print(f"{r['flakes']:>8} {r['threads']:>7} {ms:>9.2f} {ms * 0.3:>17.2f}")
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {RESULTS}")
+    out = RESULTS / f"flakes{'_quick' if args.quick else ''}.json"  # quick never replaces full
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {out}")
     return 0 if ok else 1
 
 

@@ -7,7 +7,8 @@ the reattachment length behind a cube against Martinuzzi & Tropea (1993).
 - the finest houses run again on 2 MPI ranks: solver speed-up;
 - 1 m cube, wind 3 m/s at 1 m: X_R/H on the floor centreline behind the lee face.
 
-Writes benchmarks/results/wind.json and prints a table. ``--quick`` runs coarse versions.
+Writes benchmarks/results/wind.json and prints a table. ``--quick`` runs coarse versions
+(wind_quick.json).
 Usage: ``python benchmarks/bench_wind.py [--quick]`` (from the checkout root).
 """
 
@@ -135,7 +136,8 @@ def main() -> int:
         cube_stl = write_stl(tmp_path / "cube.stl", CUBE, 0.2)
         results["cube"] = reattachment(tmp_path / "cube", cube_stl, cube_cell, cube_iterations)
 
-    out = ROOT / "benchmarks" / "results" / "wind.json"
+    # A quick run never replaces the full figures.
+    out = ROOT / "benchmarks" / "results" / f"wind{'_quick' if args.quick else ''}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2) + "\n")
 

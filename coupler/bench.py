@@ -6,12 +6,15 @@ Benchmarks are repository files, not part of the installed package: run from a c
 from __future__ import annotations
 
 import logging
+import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 log = logging.getLogger("snowdrift")
+
+QUICK_BUDGET_S = 15 * 60  # issue 7: `snowdrift bench --quick` in under 15 minutes on 2 cores
 
 
 def find_benchmarks(start: Path | None = None) -> Path:
@@ -30,6 +33,7 @@ def run_benchmarks(quick: bool = False, stress: bool = False, only: str | None =
     bench_dir = find_benchmarks()
     root = bench_dir.parent
     failures = 0
+    suite_start = time.perf_counter()
     scripts = sorted(bench_dir.glob("bench_*.py"))
     if only:
         scripts = [s for s in scripts if only in s.stem]
@@ -45,6 +49,16 @@ def run_benchmarks(quick: bool = False, stress: bool = False, only: str | None =
             time.perf_counter() - start,
         )
         failures += status != 0
+    total = time.perf_counter() - suite_start
+    log.info("benchmarks: %d script(s) in %.0f s", len(scripts), total)
+    if quick and not only and total > QUICK_BUDGET_S:
+        log.warning(
+            "benchmarks --quick took %.0f s, over the %d s budget (load average %.1f): "
+            "shorten the slowest script's --quick plan",
+            total,
+            QUICK_BUDGET_S,
+            os.getloadavg()[0],
+        )
     if stress:
         log.info("stress tests: every condition (pytest -m stress)")
         status = subprocess.run(

@@ -53,8 +53,19 @@ def render_scene(case_dir: Path, stage: int, out: Path) -> Path:
     return out
 
 
-def render_depth(case_dir: Path, stage: int, out: Path) -> Path:
-    """Snow depth seen from above with a colour map, solids in grey."""
+def render_depth(
+    case_dir: Path,
+    stage: int,
+    out: Path,
+    clim: tuple[float, float] | None = None,
+    region: tuple[float, float, float, float] | None = None,
+    title: str | None = None,
+) -> Path:
+    """Snow depth seen from above with a colour map, solids in grey.
+
+    ``clim`` fixes the colour range [m] (default: 0 to the 99th percentile of the depth),
+    so that pictures of two runs compare; ``region`` = (x0, x1, y0, y1) crops the view.
+    """
     plotter = _plotter((1400, 1000))
     depth = pv.read(stage_dir(case_dir, stage) / "depth.vti")
     top = float(depth.origin[2]) + 0.01
@@ -62,19 +73,26 @@ def render_depth(case_dir: Path, stage: int, out: Path) -> Path:
         plotter.add_mesh(solid, color=SOLID_GREY)
     raster = depth.copy()
     raster.origin = (depth.origin[0], depth.origin[1], top)
+    if region is not None:
+        x0, x1, y0, y1 = region
+        raster = raster.clip_box((x0, x1, y0, y1, top - 1.0, top + 1.0), invert=False)
     values = raster.point_data["depth"]
     raster.point_data["depth [m]"] = values
     positive = values[values > 0]
-    limit = float(np.percentile(positive, 99)) if positive.size else 1.0
+    if clim is None:
+        clim = (0.0, float(np.percentile(positive, 99)) if positive.size else 1.0)
     plotter.add_mesh(
         raster.threshold(1e-4, scalars="depth [m]") if positive.size else raster,
         scalars="depth [m]",
         cmap="viridis",
-        clim=(0.0, limit),
+        clim=clim,
         scalar_bar_args={"title": "snow depth [m]", "vertical": True},
     )
     plotter.view_xy()
-    plotter.add_text(f"stage {stage}: snow depth from above", font_size=10)
+    if region is not None:
+        x0, x1, y0, y1 = region
+        plotter.reset_camera(bounds=(x0, x1, y0, y1, top - 0.01, top + 0.01))
+    plotter.add_text(title or f"stage {stage}: snow depth from above", font_size=10)
     plotter.screenshot(out)
     plotter.close()
     return out

@@ -157,15 +157,21 @@ def cube_scene() -> Scene:
     )
 
 
-def roof_step_scene() -> Scene:
+def roof_step_scene(upper_length: float = 10.0, lower_length: float = 12.0) -> Scene:
+    """A 6 m building upwind of a 3 m one; ``upper_length`` is ASCE 7's l_u (EN 1991-1-3's
+    b1), the upper roof's length along the wind [m], ``lower_length`` the lower roof's (b2)."""
     # A high building upwind of a lower one: the leeward roof-step drift of ASCE 7 §7.7 and
     # EN 1991-1-3 §5.3.6 forms on the lower roof against the step.
+    if not (upper_length > 0 and lower_length > 0):
+        raise ValueError("roof-step: upper_length and lower_length must be > 0 [m]")
+    lu, step = float(upper_length), float(upper_length) + float(lower_length)
     return Scene(
-        "Roof step: a 6 m building upwind of a 3 m one (leeward drift on the lower roof)",
+        f"Roof step: a 6 m building ({lu:g} m long) upwind of a 3 m one (leeward drift on the "
+        "lower roof)",
         {
-            "ground": ground(-20, -12, 45, 12),
-            "high": [box(0, -6, 10, 6, 6.0)],
-            "low": [box(10, -6, 22, 6, 3.0)],
+            "ground": ground(-20, -12, step + 23, 12),
+            "high": [box(0, -6, lu, 6, 6.0)],
+            "low": [box(lu, -6, step, 6, 3.0)],
         },
         SnowProperties(
             temperature=-5.0,
@@ -173,7 +179,7 @@ def roof_step_scene() -> Scene:
             snowfall=Snowfall(
                 depth=0.3,
                 stages=3,
-                source=Source((-15, -8, 10), (35, 0, 0), (0, 16, 0)),
+                source=Source((-15, -8, 10), (step + 13, 0, 0), (0, 16, 0)),
             ),
             packages=Packages(radius=0.1, min_slide_radius=0.05),
             level_set=LevelSet(voxel_size=0.05, half_width=3),
@@ -293,11 +299,15 @@ def scene_names() -> list[str]:
     return list(SCENES)
 
 
-def write_scene(case_dir: Path, name: str) -> Scene:
-    """Write a built-in scene's surfaces and snowProperties into ``case_dir``."""
+def write_scene(case_dir: Path, name: str, **params: float) -> Scene:
+    """Write a built-in scene's surfaces and snowProperties into ``case_dir``.
+
+    ``params`` go to the scene's generator, e.g.
+    ``write_scene(Path("c"), "roof-step", upper_length=20.0)``.
+    """
     if name not in SCENES:
         raise ValueError(f"unknown scene {name!r}: choose one of {', '.join(SCENES)}")
-    scene = SCENES[name]()
+    scene = SCENES[name](**params)
     surface_dir = Path(case_dir) / TRI_SURFACE_DIR
     surface_dir.mkdir(parents=True, exist_ok=True)
     for obj_name, shapes in scene.objects.items():

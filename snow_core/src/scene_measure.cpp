@@ -143,12 +143,13 @@ double Scene::maxSlopeDeg() const {
                         const Vec3d facet = (b - a).cross(c - a);
                         const double area = 0.5 * facet.length();
                         if (area <= 0.0) continue;
-                        // The slope is that of the level set's normal at the facet: the
-                        // facets of the dual-contoured mesh scatter by +-10 deg on steep
-                        // faces (an exact 74.6 deg cone reads 84 deg), the central-difference
-                        // gradient of the distance field does not.
+                        // The slope is that of the level set's normal at the facet, the
+                        // normal the collision test judges stability with: the facets of the
+                        // dual-contoured mesh scatter by +-10 deg on steep faces (an exact
+                        // 74.6 deg cone reads 84 deg), the central-difference gradient does
+                        // not. On sub-voxel features |grad| < 1 but its direction holds.
                         Vec3d n = snow.grad(cen);
-                        if (n.length() < 0.5) {  // medial axis: fall back to the facet
+                        if (n.length() < 1e-3) {  // flat extremum: fall back to the facet
                           n = facet.unitSafe();
                           if (n.dot(snow.grad(cen)) < 0.0) n = -n;
                         }
