@@ -71,6 +71,7 @@ class StageRunner {
   void emit(Package& pk, uint32_t id);
   void advance(Package& pk, UnionField& field, Event& ev) const;
   bool snap(UnionField& field, Vec3d& x) const;
+  bool escape(UnionField& field, Vec3d& x) const;
   void resolve(Package& pk, Event& ev);
   void spawnSlides(double volume, const Vec3d& impact, const Vec3d& n, double x1, int generation);
   void flush();
@@ -128,6 +129,29 @@ bool StageRunner::snap(UnionField& field, Vec3d& x) const {
   return true;
 }
 
+bool StageRunner::escape(UnionField& field, Vec3d& x) const {
+  // Inside a feature thinner than the gradient stencil (a one-voxel plate) the gradient
+  // vanishes and snap() cannot find the interface: climb phi over the 26 neighbours instead.
+  const double dx = s_.dx_;
+  for (int it = 0; it < 16; ++it) {
+    const double here = field.phi(x);
+    if (here > 0.0) return true;
+    Vec3d best = x;
+    double bestPhi = here;
+    for (int i = -1; i <= 1; ++i)
+      for (int j = -1; j <= 1; ++j)
+        for (int k = -1; k <= 1; ++k) {
+          if (i == 0 && j == 0 && k == 0) continue;
+          const Vec3d y = x + Vec3d(i, j, k) * (0.5 * dx);
+          const double v = field.phi(y);
+          if (v > bestPhi) bestPhi = v, best = y;
+        }
+    if (best == x) return false;
+    x = best;
+  }
+  return field.phi(x) > 0.0;
+}
+
 void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
   Flyer& f = pk.f;
   const double dx = s_.dx_;
@@ -147,7 +171,7 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
         // The snow grew around a package in flight: lift it out against gravity, then snap.
         int n = 0;
         while (field.phi(f.x) < -(w_ - dx) && n++ < 100000) f.x -= down_ * dx;
-        if (!snap(field, f.x)) {
+        if (!snap(field, f.x) && !escape(field, f.x)) {
           ev.kind = EventKind::kDiscard;
           return;
         }
