@@ -160,7 +160,9 @@ double LocalLevelSetUpdater::renormalize() {
     }
     for (size_t n = 0; n < in.size(); ++n) {
       const Coord& c = in[n];
-      const float v = acc.getValue(c);
+      // Snow is only ever added, so |phi| only grows inside: min(old, psi) is a bound the
+      // first-order sweep must not raise (it under-estimates depth near curved solids).
+      const float v = std::min(acc.getValue(c), before[n]);
       if (v <= -w)
         acc.setValueOff(c, -w);
       else
