@@ -28,6 +28,7 @@ DepositShape::DepositShape(const Deposit& d)
   // A vanishing parabola (C -> 0) is the cone's apex: treat it as the line alone.
   if (x0_ < 1e-9 * x1_) x0_ = 0.0;
   b_ = x0_ > 0.0 ? h_ / (2.0 * c_ * x1_ * x1_) : 0.0;
+  flankNorm_ = 1.0 / std::sqrt(x1_ * x1_ + h_ * h_);
 }
 
 void DepositShape::local(const Vec3d& p, double& rho, double& z) const {

@@ -47,14 +47,17 @@ double LocalLevelSetUpdater::write(const Deposit& d, std::vector<Rec>& recs,
         const Coord ijk(i, j, k);
         const float old = acc.getValue(ijk);
         if (old <= -w) continue;  // already deep inside
-        const double psi = shape.sdfLocal(rho, z);
-        if (psi >= std::min(double(old), w_)) {
+        const double keep = std::min(double(old), w_);
+        // Most voxels of the box are left as they are: decide those without the exact distance.
+        const bool unchanged =
+            shape.lowerBound(rho, z) >= keep + 1e-9 * dx_ || shape.sdfLocal(rho, z) >= keep;
+        if (unchanged) {
           // Unchanged but inside: it may now be buried under the deposit (a stale small
           // |phi| that would read as a ghost interface), so renormalise it too.
           if (old < 0.0f && old > -2.0f * float(dx_)) touched.push_back(ijk);
           continue;
         }
-        const float nv = std::max(float(psi), -w);
+        const float nv = std::max(float(shape.sdfLocal(rho, z)), -w);
         recs.push_back({ijk, old, acc.isValueOn(ijk)});
         if (nv <= -w)
           acc.setValueOff(ijk, -w);

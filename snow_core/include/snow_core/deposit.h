@@ -4,6 +4,7 @@
 /// valid-collision test, the h = min(h_max, h_vc) height, the eps shift of the collision
 /// plane (eq. 3.24) and the exact signed distance of the deposited f_c solid.
 
+#include <algorithm>
 #include <cstdint>
 
 #include "snow_core/field.h"
@@ -41,6 +42,12 @@ class DepositShape {
   double sdf(const Vec3d& p) const;
   /// Signed distance in the meridian plane (rho >= 0 radial, z along the axis).
   double sdfLocal(double rho, double z) const;
+  /// A cheap lower bound of sdfLocal: the solid lies in the cylinder rho <= x1, the slab
+  /// -skirt <= z <= h and the cone under the flank line, so each one's distance bounds it.
+  double lowerBound(double rho, double z) const {
+    const double flank = (z * x1_ + h_ * rho - h_ * x1_) * flankNorm_;
+    return std::max(std::max(z - h_, -skirt_ - z), std::max(rho - x1_, flank));
+  }
   /// Height above the plane and radial distance of world point @a p.
   void local(const Vec3d& p, double& rho, double& z) const;
   /// World-space axis-aligned bounds of the solid padded by @a pad.
@@ -49,7 +56,7 @@ class DepositShape {
  private:
   double parabolaDistance2(double rho, double z) const;
   Vec3d base_, n_;
-  double h_, x1_, c_, skirt_, x0_, a_, b_;
+  double h_, x1_, c_, skirt_, x0_, a_, b_, flankNorm_;
 };
 
 /// Why a collision was accepted or rejected.
