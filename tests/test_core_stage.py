@@ -54,10 +54,9 @@ def test_flat_depth_uniform_and_conserved(flat):
     # The depth raster over the whole slab holds exactly what was deposited (1 %) ...
     whole = scene.depth_raster((-1.25, -1.25), 0.02, 126, 126).sum() * 0.02**2
     assert whole == pytest.approx(stats["deposited"], rel=0.01)
-    # ... and the centre is at deposited / source area. Issue #3 asks 1 %; measured +1.2 to
-    # +4.0 % over seeds 1-3 (the centre also sits above emitted / area by as much: a known gap,
-    # not the edges' lateral losses alone).
-    assert d.mean() == pytest.approx(stats["deposited"] / area, rel=0.05)
+    # ... and the centre is at deposited / source area within 1 % (measured +0.9, -0.9, +0.8 %
+    # for seeds 1-3; +1.2 to +4.0 % before eq. 3.24's drop was also read along the normal).
+    assert d.mean() == pytest.approx(stats["deposited"] / area, rel=0.01)
 
 
 def test_flat_bookkeeping_and_level_set(flat):
@@ -106,14 +105,8 @@ def test_sphere_bookkeeping(spheres, temperature):
     assert scene.check_level_sets() == "" or "NormGrad" in scene.check_level_sets()
 
 
-COLD_HEAP_GAP = pytest.mark.xfail(
-    reason="issue #3 gap: at -8 C the heap that grows under the sphere's drip line, in the "
-    "gap against its lower half, reads 84 deg against the 70.4 deg bound"
-)
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("temperature", [-2.0, pytest.param(-8.0, marks=COLD_HEAP_GAP)])
+@pytest.mark.parametrize("temperature", [-2.0, -8.0])
 def test_sphere_slope_bound(spheres, temperature):
     _, stats = spheres[temperature]
     assert stats["max_slope_deg"] <= 90 - stats["theta_aor_deg"] + 5
@@ -123,7 +116,7 @@ def test_sphere_slope_bound(spheres, temperature):
 @pytest.mark.xfail(
     reason="issue #3 gap: rest volume in the sub-voxel wedge where the sphere meets the ground "
     "and between the heap and the sphere's underside cascades past max_generations "
-    "(11 % discarded at -8 C)"
+    "(12 % discarded at -8 C)"
 )
 @pytest.mark.parametrize("temperature", [-2.0, -8.0])
 def test_sphere_discarded_below_one_percent(spheres, temperature):

@@ -143,6 +143,30 @@ CollisionTest testCollision(UnionField& field, const Vec3d& impact, const Vec3d&
     out.verdict = CollisionVerdict::kNoGridPoint;
     return out;
   }
+  // eq. 3.24 reads the drop below the plane as phi, which is the drop only where the surface
+  // is parallel to the plane: on a crest the surface falls away faster than phi grows, the
+  // deposit's rim overhangs, and stacked deposits build walls steeper than the angle of repose.
+  // So also march down along -n from 8 points of the plane at 0.6 x1 (measured: at 1.0 x1,
+  // flat ground loses 1.3 % to slide cascades; at 0.6 x1 it keeps 99.4 % and the sphere's
+  // heap at -8 C drops from 84 to 63 deg).
+  {
+    Vec3d e1, e2;
+    const Vec3d ref = std::fabs(n.x()) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
+    e1 = (ref - n * ref.dot(n)).unitSafe();
+    e2 = n.cross(e1);
+    const double limit = collisionFunction(0.0, h, x1, smoothness);
+    for (int a = 0; a < 8 && eps <= limit; ++a) {
+      const double ang = a * 0.25 * kPi;
+      const Vec3d start = impact + (e1 * std::cos(ang) + e2 * std::sin(ang)) * (0.6 * x1);
+      double t = 0.0;  // sphere tracing: phi never over-estimates the distance to the surface
+      for (int it = 0; it < 64 && t <= limit; ++it) {
+        const double v = field.phi(start - n * t);
+        if (v <= 0.05 * dx) break;
+        t += std::max(v, 0.25 * dx);
+      }
+      eps = std::max(eps, t);
+    }
+  }
   out.eps = eps;
   if (eps > collisionFunction(0.0, h, x1, smoothness)) {
     out.verdict = CollisionVerdict::kCancelled;
