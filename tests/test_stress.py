@@ -223,9 +223,11 @@ def test_many_small_updates_do_not_drift():
 
 @pytest.mark.stress_all
 def test_a_million_packages_in_one_stage():
-    scene = new_scene([("ground", shapes.ground(2.0, size=1.0), 0.8)], voxel=0.02)
+    # 10 m x 10 m so the 33.5 m^3 make a 0.34 m layer (a 3.6 m source piled 2.6 m deep and
+    # did not finish in 45 CPU-minutes).
+    scene = new_scene([("ground", shapes.ground(5.5, size=2.0), 0.8)], voxel=0.02)
     radius = 0.02
-    source = ((-1.8, -1.8, 0.5), (3.6, 0.0, 0.0), (0.0, 3.6, 0.0))
+    source = ((-5.0, -5.0, 0.5), (10.0, 0.0, 0.0), (0.0, 10.0, 0.0))
     p = params(1.0e6 * 4.0 / 3.0 * math.pi * radius**3, source, radius=radius, update_every=2000)
     stats = run_checked(scene, CALM, p, "1e6 packages")
     assert stats["packages"] >= 1_000_000
