@@ -45,7 +45,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.common import RESULTS, read_depth  # noqa: E402
+from benchmarks.common import RESULTS, make_case, read_depth  # noqa: E402
 
 FT = 0.3048  # m
 PSF = 47.880258  # Pa
@@ -79,26 +79,6 @@ def source(upper_length: float) -> dict[str, Any]:
         "snowfall.source.u": [x1 - x0, 0.0, 0.0],
         "snowfall.source.v": [0.0, 16.0, 0.0],
     }
-
-
-def make_case(case: Path, upper_length: float, overrides: dict[str, Any]) -> Path:
-    import shutil
-
-    from foamlib import FoamFile
-
-    from coupler.scenes import write_scene
-
-    shutil.rmtree(case, ignore_errors=True)
-    write_scene(case, "roof-step", upper_length=upper_length, lower_length=LOWER_LENGTH)
-    props = FoamFile(case / "constant" / "snowProperties")
-    with props:
-        for dotted, value in overrides.items():
-            *parents, key = dotted.split(".")
-            node = props
-            for parent in parents:
-                node = node[parent]
-            node[key] = value
-    return case
 
 
 def run(case: Path) -> float:
@@ -280,7 +260,13 @@ def main() -> None:
         case = work / f"roof-step-lu{lu:g}"
         wall = None
         if not args.analyse_only:
-            make_case(case, lu, {**base, **source(lu)})
+            make_case(
+                case,
+                "roof-step",
+                {**base, **source(lu)},
+                upper_length=lu,
+                lower_length=LOWER_LENGTH,
+            )
             wall = run(case)
             print(f"l_u = {lu:g} m: {wall:.0f} s wall", flush=True)
         bed = load_properties(case).snowfall.erosion.bed_density

@@ -44,23 +44,16 @@ PHASES = ("mesh", "cfd", "sample", "core", "write")
 # --- cases ------------------------------------------------------------------------------
 
 
-def make_case(path: Path, scene: str, overrides: dict[str, Any]) -> Path:
-    """Write a built-in scene, then edit its snowProperties (dotted keys) with foamlib."""
-    from foamlib import FoamFile
-
+def make_case(path: Path, scene: str, overrides: dict[str, Any], **params: float) -> Path:
+    """Write a built-in scene (``params`` go to its generator), then edit its snowProperties
+    (dotted keys) with foamlib."""
+    from coupler.config import edit_properties
     from coupler.scenes import write_scene
 
     if path.exists():
         shutil.rmtree(path)
-    write_scene(path, scene)
-    props = FoamFile(path / "constant" / "snowProperties")
-    with props:
-        for dotted, value in overrides.items():
-            *parents, key = dotted.split(".")
-            node = props
-            for parent in parents:
-                node = node[parent]
-            node[key] = value
+    write_scene(path, scene, **params)
+    edit_properties(path, overrides)
     return path
 
 

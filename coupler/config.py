@@ -442,3 +442,18 @@ def write_properties(case_dir: Path, props: SnowProperties) -> Path:
         foam["FoamFile"]["object"] = path.name
     tmp.replace(path)
     return path
+
+
+def edit_properties(case_dir: Path, overrides: dict[str, Any]) -> Path:
+    """Set dotted keys (``"snowfall.depth"``) in ``CASE/constant/snowProperties`` as a user
+    would edit them, leaving every other entry as it is."""
+    path = Path(case_dir) / PROPERTIES_FILE
+    props = FoamFile(path)
+    with props:  # one write for all keys
+        for dotted, value in overrides.items():
+            *parents, key = dotted.split(".")
+            node = props
+            for parent in parents:
+                node = node[parent]
+            node[key] = value
+    return path

@@ -3,22 +3,15 @@
 from pathlib import Path
 
 import pytest
-from foamlib import FoamFile
 
+from coupler.config import edit_properties
 from coupler.scenes import write_scene
 
 
 def make_case(path: Path, scene: str, overrides: dict) -> Path:
     """Write a built-in scene, then edit its snowProperties as a user would (foamlib)."""
     write_scene(path, scene)
-    props = FoamFile(path / "constant" / "snowProperties")
-    with props:
-        for dotted, value in overrides.items():
-            *parents, key = dotted.split(".")
-            node = props
-            for parent in parents:
-                node = node[parent]
-            node[key] = value
+    edit_properties(path, overrides)
     return path
 
 

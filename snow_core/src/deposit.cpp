@@ -151,9 +151,7 @@ CollisionTest testCollision(UnionField& field, const Vec3d& impact, const Vec3d&
   // heap at -8 C drops from 84 to 63 deg).
   {
     Vec3d e1, e2;
-    const Vec3d ref = std::fabs(n.x()) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
-    e1 = (ref - n * ref.dot(n)).unitSafe();
-    e2 = n.cross(e1);
+    planeBasis(n, e1, e2);
     const double limit = collisionFunction(0.0, h, x1, smoothness);
     for (int a = 0; a < 8 && eps <= limit; ++a) {
       const double ang = a * 0.25 * kPi;

@@ -50,12 +50,6 @@ struct Event {
   std::vector<Vec3d> path;  // slide positions (trace only)
 };
 
-// Unit vectors spanning the plane normal to n.
-void planeBasis(const Vec3d& n, Vec3d& e1, Vec3d& e2) {
-  const Vec3d ref = std::fabs(n.x()) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
-  e1 = (ref - n * ref.dot(n)).unitSafe();
-  e2 = n.cross(e1);
-}
 }  // namespace
 
 /// The stage loop; friend of Scene.

@@ -5,6 +5,7 @@
 /// plane (eq. 3.24) and the exact signed distance of the deposited f_c solid.
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 #include "snow_core/field.h"
@@ -58,6 +59,13 @@ class DepositShape {
   Vec3d base_, n_;
   double h_, x1_, c_, skirt_, x0_, a_, b_, flankNorm_;
 };
+
+/// Unit vectors @a e1, @a e2 spanning the plane normal to unit @a n.
+inline void planeBasis(const Vec3d& n, Vec3d& e1, Vec3d& e2) {
+  const Vec3d ref = std::fabs(n.x()) < 0.9 ? Vec3d(1, 0, 0) : Vec3d(0, 1, 0);
+  e1 = (ref - n * ref.dot(n)).unitSafe();
+  e2 = n.cross(e1);
+}
 
 /// Why a collision was accepted or rejected.
 enum class CollisionVerdict { kValid, kUnstable, kNoGridPoint, kCancelled, kTooSmall };
