@@ -431,6 +431,7 @@ class StageLoop:
             self._write_stage(stage, sampled)
         entry = self._stage_entry(stage, core, wind_info, timer, before)
         if erosion_info is not None:
+            erosion_info["hops"] = int(core["hops"])  # landings where u* > u*t that saltated on
             entry["erosion"] = erosion_info
         self.stats["stages"].append(entry)
         write_json(self.snow_dir / STATS_FILE, self.stats)
@@ -439,7 +440,8 @@ class StageLoop:
 
     def _erode(self, stage: int, params: snow_core.StageParams) -> dict[str, Any]:
         """Erode the snow where u* > u*t (Naaim law, coupler/friction.py); the eroded volume
-        becomes this stage's entrained packages (``params.entrain_*``)."""
+        becomes this stage's entrained packages (``params.entrain_*``). The same faces are the
+        scour zones (``params.scour_*``): packages landing where u* > u*t saltate on."""
         props = self.props
         faces = read_friction(self.case_dir, self.wind_case.time_name(stage))
         seconds = props.snowfall.duration * HOURS / props.snowfall.stages
@@ -454,6 +456,10 @@ class StageLoop:
         }
         if not np.any(depth > 0):
             return info  # nothing above the threshold: the stage runs exactly as without
+        params.scour_points = [tuple(p) for p in faces.centres.tolist()]
+        params.scour_sizes = np.sqrt(faces.areas).tolist()
+        params.scour_u_star = faces.u_star.tolist()
+        params.scour_threshold = props.snowfall.erosion.u_star_threshold
         voxel, radius = props.level_set.voxel_size, props.packages.radius
         result = self.scene.erode(
             np.ascontiguousarray(faces.centres),

@@ -132,6 +132,7 @@ nb::dict statsToDict(const snow::StageStats& s) {
   d["discarded_steps"] = s.discardedSteps;
   d["packed"] = s.packed;
   d["packed_packages"] = s.packedPackages;
+  d["hops"] = s.hops;
   d["max_slope_deg"] = s.maxSlopeDeg;
   d["theta_aor_deg"] = s.thetaAorDeg;
   d["voxels"] = s.voxels;
@@ -259,6 +260,13 @@ NB_MODULE(snow_core, m) {
       .def_rw("entrain_positions", &snow::StageParams::entrainPositions,
               "extra packages (Scene.erode re-entrainment), emitted after the source ones")
       .def_rw("entrain_volumes", &snow::StageParams::entrainVolumes, "their volumes [m^3]")
+      .def_rw("scour_points", &snow::StageParams::scourPoints,
+              "CFD wall face centres [m]; a package landing nearest a face with u* > "
+              "scour_threshold saltates on instead of settling (stats 'hops')")
+      .def_rw("scour_sizes", &snow::StageParams::scourSizes, "face sizes sqrt(area) [m]")
+      .def_rw("scour_u_star", &snow::StageParams::scourUStar, "face friction velocity u* [m/s]")
+      .def_rw("scour_threshold", &snow::StageParams::scourThreshold,
+              "threshold friction velocity u*t [m/s]")
       .def("validate", &snow::StageParams::validate, "voxel_size"_a = 0.0,
            "Raise ValueError if a parameter is out of range for this voxel size.");
 

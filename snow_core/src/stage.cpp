@@ -16,6 +16,7 @@
 #include "snow_core/motion.h"
 #include "snow_core/physics.h"
 #include "snow_core/scene.h"
+#include "snow_core/scour.h"
 
 namespace snow {
 
@@ -49,6 +50,7 @@ struct Event {
   Deposit deposit;  // kDeposit
   Vec3d impact{0.0}, normal{0.0, 0.0, 1.0};
   bool released = false;
+  uint32_t hops = 0;        // landings in a scour zone that saltated on
   std::vector<Vec3d> path;  // slide positions (trace only)
 };
 
@@ -69,6 +71,7 @@ class StageRunner {
   bool snap(UnionField& field, Vec3d& x) const;
   bool escape(UnionField& field, Vec3d& x) const;
   bool trapped(Package& pk, Event& ev) const;
+  bool saltate(Flyer& f, const Vec3d& at, const Vec3d& n, Event& ev) const;
   void resolve(Package& pk, Event& ev);
   void spawnSlides(double volume, const Vec3d& impact, const Vec3d& n, double x1, int generation);
   void flush();
@@ -103,6 +106,7 @@ class StageRunner {
   std::vector<Deposit> buffer_;
   std::unique_ptr<LocalLevelSetUpdater> updater_;
   std::vector<const FloatGrid*> csnows_;
+  ScourZones scour_;
   StageStats st_;
   Clock::time_point t0_, lastReport_;
 };
@@ -177,6 +181,20 @@ bool StageRunner::trapped(Package& pk, Event& ev) const {
   return false;
 }
 
+bool StageRunner::saltate(Flyer& f, const Vec3d& at, const Vec3d& n, Event& ev) const {
+  // Where u* > u*t the bed does not hold a landing package (the flux driftScalarDyFoam
+  // deposits vanishes there): it lifts off again, half a voxel off the surface, upward at the
+  // saltation lift-off speed and with the wind along the surface (so it climbs a riser).
+  if (scour_.empty()) return false;
+  const double us = scour_.frictionVelocity(at);
+  if (us <= 0.0) return false;
+  f.x = at + n * (0.5 * s_.dx_);
+  Vec3d uw = wind_.velocity(f.x);
+  f.u = uw - n * uw.dot(n) - down_ * saltationLiftOff(us);
+  ++ev.hops;
+  return true;
+}
+
 void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
   Flyer& f = pk.f;
   const double dx = s_.dx_;
@@ -217,6 +235,7 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
       const Vec3d g = field.grad(xc);
       if (g.length() < 0.2) continue;
       const Vec3d n = g.unitSafe();
+      if (saltate(f, xc, n, ev)) continue;
       const size_t obj = field.nearest(xc);
       CollisionTest ct = testCollision(field, xc, n, pk.volume, pk.radius, smooth(obj), flying_);
       ev.impact = xc;
@@ -258,6 +277,10 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
     }
     const size_t obj = field.nearest(f.x);
     CollisionTest ct = testCollision(field, f.x, n, pk.volume, pk.radius, smooth(obj), slidingSet_);
+    if (ct.verdict == CollisionVerdict::kValid && saltate(f, f.x, n, ev)) {
+      pk.sliding = false;
+      continue;
+    }
     if (ct.verdict == CollisionVerdict::kValid) {
       ev.kind = EventKind::kDeposit;
       ev.verdict = ct.verdict;
@@ -344,6 +367,7 @@ void StageRunner::pack(double volume, const Vec3d& at) {
 
 void StageRunner::resolve(Package& pk, Event& ev) {
   if (ev.released) ++st_.released;
+  st_.hops += ev.hops;
   if (trace_)
     for (const Vec3d& x : ev.path) {
       s_.trace_.slidePaths.push_back(x);
@@ -486,6 +510,7 @@ StageStats StageRunner::run() {
   st_.emitted = nEmit_ > 0 ? p_.volume : 0.0;
   st_.eroded = validateEntrainment(p_);
   nEntrain_ = p_.entrainPositions.size();
+  scour_ = ScourZones(p_.scourPoints, p_.scourSizes, p_.scourUStar, p_.scourThreshold);
   if (p_.domainMin) {
     lo_ = vec(*p_.domainMin);
     hi_ = vec(*p_.domainMax);

@@ -63,6 +63,12 @@ struct StageParams {
   /// at these positions with these volumes [m^3] (each at most a package's volume).
   std::vector<std::array<double, 3>> entrainPositions;
   std::vector<double> entrainVolumes;
+  /// Scour (scour.h): CFD wall faces (centre, size sqrt(area) [m], friction velocity u*
+  /// [m/s]). Packages landing where the nearest face has u* > scourThreshold do not deposit:
+  /// they saltate on downwind. Empty (the default) or no face above the threshold: no scour.
+  std::vector<std::array<double, 3>> scourPoints;
+  std::vector<double> scourSizes, scourUStar;
+  double scourThreshold = 0.0;  ///< u*t [m/s]
 
   /// @throw std::invalid_argument naming the parameter and the accepted range.
   void validate(double voxelSize) const;
@@ -83,6 +89,8 @@ struct StageStats {
   /// shape flat ground holds (squeezed into gaps the grid cannot resolve).
   double packed = 0;
   uint64_t packedPackages = 0;
+  /// Landings in a scour zone (StageParams::scourPoints) that saltated on instead of settling.
+  uint64_t hops = 0;
   double maxSlopeDeg = 0, thetaAorDeg = 0;
   uint64_t voxels = 0;
   double seconds = 0, updateSeconds = 0;

@@ -1,0 +1,108 @@
+"""Scour zones (issue 8): where the CFD wall faces have u* > u*t, landing packages saltate on
+instead of settling. Flat slab in a uniform log-law wind along +x, 3 cm of snow."""
+
+import numpy as np
+import pytest
+from core_meshes import box
+
+import snow_core as sc
+
+WIND = sc.Wind(speed=2.0, direction=(1, 0, 0), roughness=2e-4, reference_height=1.0)
+STRIP = 0.2  # faces whose centre has |x| < STRIP scour
+FACE = 0.1  # face size [m]
+
+
+def faces(u_inside: float, u_outside: float = 0.1):
+    """Ground faces of 0.1 m on z = 0 over the slab, u* = u_inside in the strip |x| < 0.2."""
+    c = (np.arange(24) + 0.5) * FACE - 1.2
+    x, y = np.meshgrid(c, c, indexing="ij")
+    points = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    u_star = np.where(np.abs(points[:, 0]) < STRIP, u_inside, u_outside)
+    return points, u_star
+
+
+def run(u_inside: float | None, threshold: float = 0.2):
+    scene = sc.Scene(voxel_size=0.03, half_width=3)
+    scene.add_object("ground", *box((-1.2, -1.2, -0.3), (1.2, 1.2, 0.0)), 0.5)
+    p = sc.StageParams()
+    p.temperature = -10.0
+    p.volume = 0.03 * 1.8 * 1.6
+    p.source_origin, p.source_u, p.source_v = (-1.4, -0.8, 0.3), (1.8, 0, 0), (0, 1.6, 0)
+    p.package_radius, p.min_slide_radius = 0.03, 0.027
+    if u_inside is not None:
+        points, u_star = faces(u_inside)
+        p.scour_points = [tuple(q) for q in points]
+        p.scour_sizes = [FACE] * len(points)
+        p.scour_u_star = u_star.tolist()
+        p.scour_threshold = threshold
+    stats = scene.run_stage(WIND, p, trace=True)
+    return scene, stats, scene.last_trace()
+
+
+@pytest.fixture(scope="module")
+def calm_bed():
+    return run(None)
+
+
+@pytest.fixture(scope="module")
+def scoured():
+    return run(0.5)
+
+
+def closes(s: dict) -> float:
+    out = s["deposited"] + s["left"] + s["discarded"] + s["in_flight"] + s["sliding"]
+    return abs(s["emitted"] + s["eroded"] - out) / s["emitted"]
+
+
+def test_threshold_above_every_ustar_changes_nothing(calm_bed):
+    _, base, _ = calm_bed
+    _, same, _ = run(0.5, threshold=0.6)
+    for key in ("deposited", "left", "collisions", "slide_packages", "level_set", "packed"):
+        assert same[key] == base[key], key
+    assert same["hops"] == 0
+
+
+def test_no_package_settles_in_the_scour_strip(scoured):
+    _, stats, trace = scoured
+    assert stats["hops"] > 100  # measured: see the closing note of issue 8
+    # Points with |x| < 0.2 are nearest a scouring face (the faces tile the plane), so no
+    # deposit or pack lands there; 1 mm for the snap to the surface.
+    for key in ("deposits", "packs"):
+        x = trace[key][:, 0]
+        assert not np.any(np.abs(x) < STRIP - 1e-3), (key, x[np.abs(x) < STRIP])
+    assert closes(stats) < 1e-3
+    assert stats["discarded"] < 0.01 * stats["emitted"]
+
+
+def test_the_strip_stays_bare_and_the_snow_goes_downwind(calm_bed, scoured):
+    # Depth on a 1 cm raster across the middle 1 m of the slab, by column of x.
+    def profile(scene):
+        d = scene.depth_raster((-1.0, -0.5), 0.01, 200, 100)
+        return np.linspace(-1.0, 0.99, 200), d.mean(axis=1)
+
+    x, calm = profile(calm_bed[0])
+    _, scour = profile(scoured[0])
+    inner = np.abs(x) < STRIP - 0.05  # away from the edges a deposit next to it covers
+    # Bare in the strip: under 10 % of the calm-bed depth there (calm bed: 3 cm).
+    assert scour[inner].mean() < 0.1 * calm[inner].mean(), (scour[inner].mean(), calm[inner])
+    # What would have settled there settles further downwind (or leaves the slab), never
+    # upwind: the depth upwind of the strip is the calm bed's within 10 %.
+    upwind = x < -STRIP - 0.1
+    assert scour[upwind].mean() == pytest.approx(calm[upwind].mean(), rel=0.1)
+    assert scoured[1]["deposited"] + scoured[1]["left"] == pytest.approx(
+        calm_bed[1]["deposited"] + calm_bed[1]["left"], rel=1e-3
+    )
+
+
+def test_bad_scour_input_names_the_field():
+    scene = sc.Scene(voxel_size=0.03, half_width=3)
+    scene.add_object("ground", *box((-1.2, -1.2, -0.3), (1.2, 1.2, 0.0)), 0.5)
+    p = sc.StageParams()
+    p.volume = 0.001
+    p.package_radius, p.min_slide_radius = 0.03, 0.027
+    p.scour_points, p.scour_sizes, p.scour_u_star = [(0, 0, 0)], [0.1, 0.1], [0.5]
+    with pytest.raises(ValueError, match="scour_sizes"):
+        scene.run_stage(WIND, p)
+    p.scour_sizes, p.scour_u_star = [0.1], [-1.0]
+    with pytest.raises(ValueError, match="scour_u_star"):
+        scene.run_stage(WIND, p)
