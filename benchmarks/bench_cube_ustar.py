@@ -12,8 +12,10 @@ ground's top; the cube's wall faces start higher), not the cube's walls.
 Writes benchmarks/results/cube_ustar.json. Usage (from the checkout root)::
 
     python benchmarks/bench_cube_ustar.py [--sizes 0 0.125 0.0625] [--distance 1] [--work DIR]
+        [--models kEpsilon realizableKE RNGkEpsilon] [--tag NAME]
 
-``0`` is the shipped behaviour (no near box).
+``0`` is the shipped behaviour (no near box); ``kEpsilon`` the shipped RAS model. ``--tag``
+writes results/cube_ustar_NAME.json instead.
 """
 
 from __future__ import annotations
@@ -101,6 +103,10 @@ def main() -> None:
     parser.add_argument("--distance", type=float, default=1.0, help="wind.nearDistance [m]")
     parser.add_argument("--work", type=Path, default=None, help="keep the cases here")
     parser.add_argument("--quick", action="store_true", help="skip (several CFD solves)")
+    parser.add_argument(
+        "--models", nargs="+", default=["kEpsilon"], help="wind.turbulenceModel values"
+    )
+    parser.add_argument("--tag", default="", help="name the result file")
     args = parser.parse_args()
     if args.quick:
         print("bench_cube_ustar.py: skipped with --quick (one cube wind solve per size)")
@@ -108,12 +114,14 @@ def main() -> None:
     work = args.work or Path(tempfile.mkdtemp(prefix="bench_cube_ustar_"))
     work.mkdir(parents=True, exist_ok=True)
     rows = []
-    for near in args.sizes:
+    for near, model in [(n, m) for n in args.sizes for m in args.models]:
         overrides = {**BASE, "wind.nearCellSize": near, "wind.nearDistance": args.distance}
-        case = make_case(work / f"cube-near{near:g}", "cube", overrides)
+        overrides["wind.turbulenceModel"] = model
+        case = make_case(work / f"cube-near{near:g}-{model}", "cube", overrides)
         start = time.perf_counter()
         solve = solve_once(case)
-        row = {"nearCellSize": near, "nearDistance": args.distance, **solve}
+        row = {"nearCellSize": near, "nearDistance": args.distance, "turbulenceModel": model}
+        row.update(solve)
         row["wall"] = time.perf_counter() - start
         row["friction"] = ground_friction(case)
         rows.append(row)
@@ -126,13 +134,15 @@ def main() -> None:
         "machine": {"cpus": os.cpu_count(), "loadAverage": list(os.getloadavg())},
         "rows": rows,
     }
-    (RESULTS / "cube_ustar.json").write_text(json.dumps(out, indent=1))
+    name = f"cube_ustar_{args.tag}.json" if args.tag else "cube_ustar.json"
+    (RESULTS / name).write_text(json.dumps(out, indent=1))
 
 
 def print_row(row: dict[str, Any]) -> None:
     f = row["friction"]
     print(
-        f"nearCellSize {row['nearCellSize']:g}: {row['cells']} cells, {row['iterations']} it "
+        f"nearCellSize {row['nearCellSize']:g}, {row['turbulenceModel']}: {row['cells']} cells, "
+        f"{row['iterations']} it "
         f"(converged {row['converged']}), mesh {row['secondsMesh']:.0f} s, "
         f"cfd {row['secondsCfd']:.0f} s; upstream u* {f['upstreamUStar']:.4f}, "
         f"max u* {f['maxUStar']:.3f} at {f['maxAt'][0]:.2f}, {f['maxAt'][1]:.2f}",

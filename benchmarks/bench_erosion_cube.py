@@ -192,6 +192,12 @@ def main() -> None:
     parser.add_argument("--only", choices=("off", "on"), default=None, help="one run only")
     parser.add_argument("--tag", default="", help="name the outputs (keeps the shipped ones)")
     parser.add_argument(
+        "--deposition",
+        choices=("threshold", "tominaga"),
+        default=None,
+        help="snowfall.erosion.deposition (default: the scene's)",
+    )
+    parser.add_argument(
         "--noise-reference",
         type=Path,
         default=None,
@@ -212,6 +218,8 @@ def main() -> None:
         base.update({"wind.nearDistance": args.near_distance})
     if args.seed is not None:
         base["seed"] = args.seed
+    if args.deposition is not None:
+        base["snowfall.erosion.deposition"] = args.deposition
     labels = [(k, v) for k, v in (("off", False), ("on", True)) if args.only in (None, k)]
     runs: dict[str, Run] = {}
     for label, enabled in labels:

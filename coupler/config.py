@@ -21,8 +21,11 @@ from typing import Any
 
 from foamlib import FoamFile
 
+from coupler.turbulence import TURBULENCE_MODELS
+
 PROPERTIES_FILE = Path("constant") / "snowProperties"
 SOLVERS = ("simpleFoam", "pisoFoam", "none")
+DEPOSITION_LAWS = ("threshold", "tominaga")
 
 Vector = tuple[float, float, float]
 
@@ -52,6 +55,9 @@ class Erosion:
     u_star_threshold: float = 0.2  # [m/s] fresh snow
     a: float = 7e-4  # Naaim et al. (1998) erosion coefficient
     bed_density: float = 150.0  # [kg/m³]
+    # Share of the snow landing where u* is high that settles (snow_core scour.h):
+    # "threshold" none where u* > u*t; "tominaga" 1 − u*²/u*t² (Tominaga et al. 2011).
+    deposition: str = "threshold"
 
 
 @dataclass(frozen=True)
@@ -77,6 +83,8 @@ class Wind:
     # included (the ground's faces are otherwise the refinement box's); 0 = no such box.
     near_cell_size: float = 0.0
     near_distance: float = 1.0  # that box reaches this far [m] beyond the objects
+    # RAS model of foam_case/constant/turbulenceProperties (coupler/turbulence.py).
+    turbulence_model: str = "kEpsilon"
 
     @property
     def near_level(self) -> int:
@@ -261,6 +269,7 @@ SECTION_SCHEMAS: dict[type, dict[str, tuple[str, Callable[[Any, str], Any]]]] = 
         "uStarThreshold": ("u_star_threshold", real(0.0, lo_open=True)),
         "A": ("a", real(0.0, lo_open=True)),
         "bedDensity": ("bed_density", real(0.0, 917.0, lo_open=True)),
+        "deposition": ("deposition", choice(*DEPOSITION_LAWS)),
     },
     Wind: {
         "solver": ("solver", choice(*SOLVERS)),
@@ -276,6 +285,7 @@ SECTION_SCHEMAS: dict[type, dict[str, tuple[str, Callable[[Any, str], Any]]]] = 
         "turbulentDispersion": ("turbulent_dispersion", switch),
         "nearCellSize": ("near_cell_size", real(0.0)),
         "nearDistance": ("near_distance", real(0.0, lo_open=True)),
+        "turbulenceModel": ("turbulence_model", choice(*TURBULENCE_MODELS)),
     },
     Snowfall: {
         "depth": ("depth", real(0.0, lo_open=True)),

@@ -398,7 +398,9 @@ class StageLoop:
         if self.props.snowfall.erosion.enabled and sampled is not None:
             phase("erosion")
             with timer.phase("core"):
-                erosion_info = self._erode(stage, params)
+                # A reused wind's faces lie up to surfaceMoved from the snow surface now.
+                moved = 0.0 if wind_info["remeshed"] else wind_info.get("surfaceMoved", 0.0)
+                erosion_info = self._erode(stage, params, moved)
 
         phase("snow packages")
         with (
@@ -438,7 +440,9 @@ class StageLoop:
         write_series(self.snow_dir, [s["stage"] for s in self.stats["stages"]])
         return entry
 
-    def _erode(self, stage: int, params: snow_core.StageParams) -> dict[str, Any]:
+    def _erode(
+        self, stage: int, params: snow_core.StageParams, moved: float = 0.0
+    ) -> dict[str, Any]:
         """Erode the snow where u* > u*t (Naaim law, coupler/friction.py); the eroded volume
         becomes this stage's entrained packages (``params.entrain_*``). The same faces are the
         scour zones (``params.scour_*``): packages landing where u* > u*t saltate on."""
@@ -454,12 +458,13 @@ class StageLoop:
             "volume": 0.0,
             "packages": 0,
         }
-        if not np.any(depth > 0):
-            return info  # nothing above the threshold: the stage runs exactly as without
         params.scour_points = [tuple(p) for p in faces.centres.tolist()]
-        params.scour_sizes = np.sqrt(faces.areas).tolist()
+        params.scour_sizes = (np.sqrt(faces.areas) + moved).tolist()
         params.scour_u_star = faces.u_star.tolist()
         params.scour_threshold = props.snowfall.erosion.u_star_threshold
+        params.scour_law = props.snowfall.erosion.deposition
+        if not np.any(depth > 0):
+            return info  # nothing above the threshold: nothing to erode
         voxel, radius = props.level_set.voxel_size, props.packages.radius
         result = self.scene.erode(
             np.ascontiguousarray(faces.centres),

@@ -45,6 +45,7 @@ from coupler.foam_run import (
     run_app,
     solver_summary,
 )
+from coupler.turbulence import set_turbulence_model
 
 if TYPE_CHECKING:
     from coupler.wind_sample import SampledWind
@@ -559,6 +560,7 @@ class WindCase:
         (work / FOAM_MARKER).touch()
         self._edit_snappy(work, location)
         self._edit_solver(work)
+        set_turbulence_model(work, self.wind.turbulence_model)
         if self.np > 1:
             self._edit_decomposition(work)
 

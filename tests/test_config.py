@@ -33,6 +33,8 @@ def test_defaults_follow_design():
     assert props.air_density == 1.29
     assert props.wind.solver == "simpleFoam"
     assert props.wind.surface_level == (2, 3)
+    assert props.wind.turbulence_model == "kEpsilon"
+    assert props.snowfall.erosion.deposition == "threshold"
     assert props.snowfall.stages == 5
     assert props.packages.slide_split == 4
     assert props.level_set.half_width == 3
@@ -100,6 +102,11 @@ def test_write_then_load_round_trips(tmp_path: Path):
             ["snowfall.windSchedule", "1 entries for 5 stages"],
         ),
         (with_entry("snowfall.erosion.enabled", "maybe"), ["snowfall.erosion.enabled", "switch"]),
+        (
+            with_entry("snowfall.erosion.deposition", "sticky"),
+            ["snowfall.erosion.deposition", "tominaga"],
+        ),
+        (with_entry("wind.turbulenceModel", "kOmega"), ["wind.turbulenceModel", "realizableKE"]),
         (with_entry("wind", 3), ["wind", "dictionary"]),
         ({"objects": {}}, ["objects", "non-empty"]),
         ({}, ["objects", "missing"]),

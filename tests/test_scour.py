@@ -21,7 +21,7 @@ def faces(u_inside: float, u_outside: float = 0.1):
     return points, u_star
 
 
-def run(u_inside: float | None, threshold: float = 0.2):
+def run(u_inside: float | None, threshold: float = 0.2, law: str = "threshold", u_outside=0.1):
     scene = sc.Scene(voxel_size=0.03, half_width=3)
     scene.add_object("ground", *box((-1.2, -1.2, -0.3), (1.2, 1.2, 0.0)), 0.5)
     p = sc.StageParams()
@@ -30,11 +30,12 @@ def run(u_inside: float | None, threshold: float = 0.2):
     p.source_origin, p.source_u, p.source_v = (-1.4, -0.8, 0.3), (1.8, 0, 0), (0, 1.6, 0)
     p.package_radius, p.min_slide_radius = 0.03, 0.027
     if u_inside is not None:
-        points, u_star = faces(u_inside)
+        points, u_star = faces(u_inside, u_outside)
         p.scour_points = [tuple(q) for q in points]
         p.scour_sizes = [FACE] * len(points)
         p.scour_u_star = u_star.tolist()
         p.scour_threshold = threshold
+        p.scour_law = law
     stats = scene.run_stage(WIND, p, trace=True)
     return scene, stats, scene.last_trace()
 
@@ -101,8 +102,26 @@ def test_bad_scour_input_names_the_field():
     p.volume = 0.001
     p.package_radius, p.min_slide_radius = 0.03, 0.027
     p.scour_points, p.scour_sizes, p.scour_u_star = [(0, 0, 0)], [0.1, 0.1], [0.5]
+    p.scour_threshold = 0.2
     with pytest.raises(ValueError, match="scour_sizes"):
         scene.run_stage(WIND, p)
     p.scour_sizes, p.scour_u_star = [0.1], [-1.0]
     with pytest.raises(ValueError, match="scour_u_star"):
         scene.run_stage(WIND, p)
+    p.scour_u_star, p.scour_threshold = [0.5], 0.0
+    with pytest.raises(ValueError, match="scour_threshold"):
+        scene.run_stage(WIND, p)
+    p.scour_threshold, p.scour_law = 0.2, "sticky"
+    with pytest.raises(ValueError, match="scour_law"):
+        scene.run_stage(WIND, p)
+
+
+def test_tominaga_law_settles_one_minus_ustar_ratio_squared():
+    # u* = u*t/2 on every face: a landing settles with probability 1 - 1/4, so a quarter of
+    # the landings hop (binomial, ~12k landings: sigma 0.004; tolerance 0.02).
+    _, stats, _ = run(0.1, threshold=0.2, law="tominaga", u_outside=0.1)
+    landings = stats["hops"] + stats["collisions"]
+    landings += stats["unstable_collisions"] + stats["cancelled_collisions"]
+    share = stats["hops"] / landings  # measured 0.257, 0.247, 0.249 for seeds 1-3
+    assert share == pytest.approx(0.25, abs=0.02), stats
+    assert closes(stats) < 1e-3

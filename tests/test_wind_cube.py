@@ -91,3 +91,24 @@ def test_stages_are_times_with_their_own_mesh(tmp_path):
     probe = (0.0, 0.0, 1.15), 0.1, (1, 1, 1)
     assert wc.sample(0, *probe).fluid_mask[0, 0, 0] == 1
     assert wc.sample(1, *probe).fluid_mask[0, 0, 0] == 0
+
+
+@pytest.mark.cfd
+def test_realizable_ke_tames_the_stagnation_k_in_front_of_the_cube(cube, tmp_path):
+    # Standard k-ε over-produces k where the wind impinges on the windward face (Durbin 1996);
+    # realizableKE bounds that production (coupler/turbulence.py). Same mesh and iterations.
+    wc, info, stl = cube
+    rke = cube_case(tmp_path / "rke", turbulence_model="realizableKE")
+    rke_info = rke.solve(stl, 0)
+    assert rke_info.cells == info.cells
+    log = (tmp_path / "rke" / "wind" / "stage_0000" / "log.simpleFoam").read_text()
+    assert "realizableKE" in log
+    front = ((-0.75, -0.3, 0.3), 0.05, (4, 13, 11))  # 0.05-0.25 m before the face, z 0.3-0.8
+    k_std, k_rke = wc.sample(0, *front), rke.sample(0, *front)
+    fluid = k_std.fluid_mask == 1
+    ratio = k_rke.k[fluid].mean() / k_std.k[fluid].mean()
+    assert ratio < 0.95, ratio  # measured 0.87 (k there is 4x the upstream k)
+    # ... while the undisturbed ABL upstream is the same (measured 0.2 % apart).
+    up = ((-2.0, 0.0, 0.5), 0.1, (1, 1, 1))
+    k_up = rke.sample(0, *up).k.ravel()[0] / wc.sample(0, *up).k.ravel()[0]
+    assert k_up == pytest.approx(1.0, abs=0.02)

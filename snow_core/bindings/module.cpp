@@ -261,12 +261,15 @@ NB_MODULE(snow_core, m) {
               "extra packages (Scene.erode re-entrainment), emitted after the source ones")
       .def_rw("entrain_volumes", &snow::StageParams::entrainVolumes, "their volumes [m^3]")
       .def_rw("scour_points", &snow::StageParams::scourPoints,
-              "CFD wall face centres [m]; a package landing nearest a face with u* > "
-              "scour_threshold saltates on instead of settling (stats 'hops')")
+              "CFD wall face centres [m]; a package landing nearest a face settles with the "
+              "share scour_law gives for its u*, else saltates on (stats 'hops')")
       .def_rw("scour_sizes", &snow::StageParams::scourSizes, "face sizes sqrt(area) [m]")
       .def_rw("scour_u_star", &snow::StageParams::scourUStar, "face friction velocity u* [m/s]")
       .def_rw("scour_threshold", &snow::StageParams::scourThreshold,
               "threshold friction velocity u*t [m/s]")
+      .def_rw("scour_law", &snow::StageParams::scourLaw,
+              "'threshold': nothing settles where u* > u*t; 'tominaga': a landing settles "
+              "with probability 1 - u*^2/u*t^2 (Tominaga et al. 2011)")
       .def("validate", &snow::StageParams::validate, "voxel_size"_a = 0.0,
            "Raise ValueError if a parameter is out of range for this voxel size.");
 

@@ -71,7 +71,7 @@ class StageRunner {
   bool snap(UnionField& field, Vec3d& x) const;
   bool escape(UnionField& field, Vec3d& x) const;
   bool trapped(Package& pk, Event& ev) const;
-  bool saltate(Flyer& f, const Vec3d& at, const Vec3d& n, Event& ev) const;
+  bool saltate(Package& pk, const Vec3d& at, const Vec3d& n, Event& ev) const;
   void resolve(Package& pk, Event& ev);
   void spawnSlides(double volume, const Vec3d& impact, const Vec3d& n, double x1, int generation);
   void flush();
@@ -181,16 +181,17 @@ bool StageRunner::trapped(Package& pk, Event& ev) const {
   return false;
 }
 
-bool StageRunner::saltate(Flyer& f, const Vec3d& at, const Vec3d& n, Event& ev) const {
-  // Where u* > u*t the bed does not hold a landing package (the flux driftScalarDyFoam
-  // deposits vanishes there): it lifts off again, half a voxel off the surface, upward at the
-  // saltation lift-off speed and with the wind along the surface (so it climbs a riser).
+bool StageRunner::saltate(Package& pk, const Vec3d& at, const Vec3d& n, Event& ev) const {
+  // Where the wind shears the bed (scour.h) only a share of the landing snow settles; the
+  // rest lifts off again, half a voxel off the surface, upward at the saltation lift-off
+  // speed and with the wind along the surface (so it climbs a riser).
   if (scour_.empty()) return false;
-  const double us = scour_.frictionVelocity(at);
-  if (us <= 0.0) return false;
+  const ScourZones::Landing l = scour_.landing(at);
+  if (l.stick >= 1.0 || (l.stick > 0.0 && pk.rng.uniform() < l.stick)) return false;
+  Flyer& f = pk.f;
   f.x = at + n * (0.5 * s_.dx_);
   Vec3d uw = wind_.velocity(f.x);
-  f.u = uw - n * uw.dot(n) - down_ * saltationLiftOff(us);
+  f.u = uw - n * uw.dot(n) - down_ * saltationLiftOff(l.uStar);
   ++ev.hops;
   return true;
 }
@@ -235,7 +236,7 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
       const Vec3d g = field.grad(xc);
       if (g.length() < 0.2) continue;
       const Vec3d n = g.unitSafe();
-      if (saltate(f, xc, n, ev)) continue;
+      if (saltate(pk, xc, n, ev)) continue;
       const size_t obj = field.nearest(xc);
       CollisionTest ct = testCollision(field, xc, n, pk.volume, pk.radius, smooth(obj), flying_);
       ev.impact = xc;
@@ -277,7 +278,7 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
     }
     const size_t obj = field.nearest(f.x);
     CollisionTest ct = testCollision(field, f.x, n, pk.volume, pk.radius, smooth(obj), slidingSet_);
-    if (ct.verdict == CollisionVerdict::kValid && saltate(f, f.x, n, ev)) {
+    if (ct.verdict == CollisionVerdict::kValid && saltate(pk, f.x, n, ev)) {
       pk.sliding = false;
       continue;
     }
@@ -510,7 +511,8 @@ StageStats StageRunner::run() {
   st_.emitted = nEmit_ > 0 ? p_.volume : 0.0;
   st_.eroded = validateEntrainment(p_);
   nEntrain_ = p_.entrainPositions.size();
-  scour_ = ScourZones(p_.scourPoints, p_.scourSizes, p_.scourUStar, p_.scourThreshold);
+  scour_ = ScourZones(p_.scourPoints, p_.scourSizes, p_.scourUStar, p_.scourThreshold,
+                      scourLaw(p_.scourLaw));
   if (p_.domainMin) {
     lo_ = vec(*p_.domainMin);
     hi_ = vec(*p_.domainMax);

@@ -64,11 +64,12 @@ struct StageParams {
   std::vector<std::array<double, 3>> entrainPositions;
   std::vector<double> entrainVolumes;
   /// Scour (scour.h): CFD wall faces (centre, size sqrt(area) [m], friction velocity u*
-  /// [m/s]). Packages landing where the nearest face has u* > scourThreshold do not deposit:
-  /// they saltate on downwind. Empty (the default) or no face above the threshold: no scour.
+  /// [m/s]). Of the packages landing near a face, the share scourLaw gives for its u* and
+  /// scourThreshold settles; the rest saltates on. Empty (the default): every landing settles.
   std::vector<std::array<double, 3>> scourPoints;
   std::vector<double> scourSizes, scourUStar;
-  double scourThreshold = 0.0;  ///< u*t [m/s]
+  double scourThreshold = 0.0;         ///< u*t [m/s]
+  std::string scourLaw = "threshold";  ///< or "tominaga": the share that sticks (scour.h)
 
   /// @throw std::invalid_argument naming the parameter and the accepted range.
   void validate(double voxelSize) const;
