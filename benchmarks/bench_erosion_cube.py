@@ -12,6 +12,8 @@ undisturbed depth (x in [-4, -2.5], |y| < 3.5):
 - ``upwindCorners``: outside the cube, within 0.3 m of the corners (-0.5, ±0.5);
 - ``sides``: 0.05–0.35 m off the side faces y = ±0.5, x in [-0.5, 0.5];
 - ``front``: 0.05–0.35 m in front of the windward face x = -0.5, |y| < 0.35;
+- ``upwind``: 0.35–1.25 m in front of it, |y| < 0.35 (added after the centreline showed the
+  front drift there, where the upstream separation lowers u*);
 - ``flanks``: 0.35–1 m off the side faces, x in [-0.5, 1.5] (where this mesh's u* peaks,
   beyond the separation bubble on the sides); ``lee``: x in [0.55, 1.5], |y| < 0.35;
 
@@ -19,16 +21,19 @@ and, from the last solved wind's ``wallShearStress``, the friction velocity u* o
 faces of the same regions against u*t. Off and on use the same seed, so where erosion does
 nothing the two rasters are equal; ``on − off`` isolates what erosion did.
 
-Writes benchmarks/results/erosion_cube.json, docs/erosion_cube_off.png and
-docs/erosion_cube_on.png. Usage (from the checkout root)::
+Writes benchmarks/results/erosion_cube.json, docs/erosion_cube_off.png,
+docs/erosion_cube_on.png and docs/erosion_cube_centreline.png. Usage (from the checkout root)::
 
     python benchmarks/bench_erosion_cube.py [--work DIR] [--analyse-only]
         [--near-cell-size 0.0625 [--near-distance 1]] [--seed N] [--only off] [--tag NAME]
+        [--deposition threshold|tominaga]
 
-``--near-cell-size`` sets ``wind.nearCellSize`` (finer cells, bare ground included, within
-``--near-distance`` of the cube; see bench_cube_ustar.py). ``--tag`` writes
-results/erosion_cube_NAME.json and results/erosion_cube_NAME_{off,on}.png instead of the
-shipped figures; ``--only off`` with another ``--seed`` measures the run-to-run noise.
+``--near-cell-size`` sets ``wind.nearCellSize`` (default 0.0625 m: finer cells, bare ground
+included, within ``--near-distance`` of the cube; see bench_cube_ustar.py; 0 for none).
+``--deposition`` overrides the scene's ``snowfall.erosion.deposition`` (``tominaga``).
+``--tag`` writes results/erosion_cube_NAME.json and results/erosion_cube_NAME_{off,on}.png
+instead of the shipped figures; ``--only off`` with another ``--seed`` measures run-to-run
+noise.
 """
 
 from __future__ import annotations
@@ -90,6 +95,8 @@ def region_masks(x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
         # Where this CFD puts the side maximum of u*: beyond the separation bubble on the sides.
         "flanks": (x >= -0.5) & (x <= 1.5) & (off_side > 0.35) & (off_side <= 1.0),
         "front": (np.abs(y) <= 0.35) & (off_front >= 0.05) & (off_front <= 0.35),
+        # Where the upstream separation slows the wind: 0.35-1.25 m (1.25 H) before the face.
+        "upwind": (np.abs(y) <= 0.35) & (off_front > 0.35) & (off_front <= 1.25),
         "lee": (np.abs(y) <= 0.35) & (x >= 0.55) & (x <= 1.5),
     }
 
@@ -102,6 +109,16 @@ def depth_figures(run: Run) -> dict[str, Any]:
     out: dict[str, Any] = {
         "upstreamDepth": up,
         "upstreamStd": float(run.depth[masks["upstream"]].std()),
+    }
+    # Along the centreline (|y| < 0.3 m), 0.125 m bins from x = -3 to 3: depth / upstream.
+    edges = np.arange(-3.0, 3.0001, 0.125)
+    strip = np.abs(y) < 0.3
+    out["centreline"] = {
+        "x": [float(e) for e in edges[:-1] + 0.0625],
+        "ratio": [
+            float(run.depth[(x >= a) & (x < b)][:, strip].mean() / up)
+            for a, b in zip(edges[:-1], edges[1:], strict=True)
+        ],
     }
     for name, mask in masks.items():
         if name == "upstream":
@@ -169,6 +186,28 @@ def erosion_per_stage(stats: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+def plot_centreline(results: dict[str, Any], out: Path) -> None:
+    """Depth / upstream depth along the centreline, off and on, with u*/u*t of the last wind."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8.0, 3.2))
+    for label, style in (("off", "-"), ("on", "-")):
+        c = results[label]["depth"]["centreline"]
+        ax.plot(c["x"], c["ratio"], style, label=f"erosion {label}")
+    ax.axvspan(-0.5, 0.5, color="0.8", label="cube")
+    ax.axhline(1.0, color="k", lw=0.6)
+    ax.set_xlabel("x [m] along the wind (centreline, |y| < 0.3 m)")
+    ax.set_ylabel("depth / upstream depth")
+    ax.set_xlim(-3, 3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
 def render(case: Path, stage: int, out: Path, clim: tuple[float, float], title: str) -> None:
     from coupler.render import render_depth
 
@@ -186,7 +225,9 @@ def main() -> None:
         action="store_true",
         help="skip: no short version of these CFD runs is meaningful (snowdrift bench --quick)",
     )
-    parser.add_argument("--near-cell-size", type=float, default=0.0, help="wind.nearCellSize")
+    parser.add_argument(
+        "--near-cell-size", type=float, default=0.0625, help="wind.nearCellSize (0: none)"
+    )
     parser.add_argument("--near-distance", type=float, default=1.0, help="wind.nearDistance")
     parser.add_argument("--seed", type=int, default=None, help="seed (default: the scene's)")
     parser.add_argument("--only", choices=("off", "on"), default=None, help="one run only")
@@ -295,6 +336,7 @@ def main() -> None:
             f"cube, wind 3 m/s at 1 m from the left (+x), 24 h, erosion {label}: snow depth"
             + (f" (near-cube cells {args.near_cell_size:g} m)" if args.near_cell_size else ""),
         )
+    plot_centreline(results, images / f"erosion_cube{suffix}_centreline.png")
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"erosion_cube{suffix}.json").write_text(json.dumps(results, indent=1))
     print_table(results)
@@ -337,7 +379,7 @@ def print_table(results: dict[str, Any]) -> None:
         "region          off ratio   on ratio   on-off [mm]   u* mean / max   > u*t"
         "   Naaim mm/stage mean / max"
     )
-    for name in ("upwindCorners", "sides", "flanks", "front", "lee"):
+    for name in ("upwindCorners", "sides", "flanks", "front", "upwind", "lee"):
         off, on = results["off"]["depth"][name], results["on"]["depth"][name]
         f = results["on"]["friction"].get(name, {})
         dm = 1000 * results["onMinusOff"][name]["meanDepth"]

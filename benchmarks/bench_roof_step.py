@@ -242,6 +242,12 @@ def main() -> None:
         action="store_true",
         help="wind.turbulentDispersion on (writes roof_step_dispersion.json/png)",
     )
+    parser.add_argument(
+        "--deposition",
+        choices=("threshold", "tominaga"),
+        default=None,
+        help="snowfall.erosion.deposition (writes roof_step_<law>.json/png)",
+    )
     args = parser.parse_args()
     if args.quick:
         print("bench_roof_step.py: skipped with --quick (about 45 min on 2 loaded cores)")
@@ -251,6 +257,9 @@ def main() -> None:
     if args.dispersion:
         base["wind.turbulentDispersion"] = True
         name += "_dispersion"
+    if args.deposition is not None:
+        base["snowfall.erosion.deposition"] = args.deposition
+        name += f"_{args.deposition}"
     work = args.work or Path(tempfile.mkdtemp(prefix="bench_roof_step_"))
     work.mkdir(parents=True, exist_ok=True)
     from coupler.config import load_properties

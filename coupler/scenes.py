@@ -145,7 +145,9 @@ def cube_scene() -> Scene:
                 duration=4.0,
                 stages=3,
                 source=Source((-6, -5, 1.6), (9, 0, 0), (0, 10, 0)),
-                erosion=Erosion(enabled=False, u_star_threshold=0.15),
+                # As driftScalarDyFoam's snowAroundBuilding (Tominaga et al. 2011): u*t 0.15
+                # m/s, and deposition 1 − u*²/u*t² of what lands.
+                erosion=Erosion(enabled=False, u_star_threshold=0.15, deposition="tominaga"),
             ),
             packages=Packages(radius=0.02, min_slide_radius=0.01),
             level_set=LevelSet(voxel_size=0.01, half_width=3),

@@ -205,9 +205,26 @@ def test_stage_loop_erosion_closes_and_threshold_above_every_ustar_changes_nothi
         "cube",
         name="high",
         **TINY_CUBE,
-        **{"snowfall.erosion.enabled": True, "snowfall.erosion.uStarThreshold": 10.0},
+        **{
+            "snowfall.erosion.enabled": True,
+            "snowfall.erosion.uStarThreshold": 10.0,
+            "snowfall.erosion.deposition": "threshold",
+        },
     )
     high_stats = run_case(high, show_progress=False)
+    # The Tominaga law settles 1 − u*²/u*t² of what lands: with u*t far above u* nearly all,
+    # so nearly no landing hops and the volumes stay the no-erosion run's (not bit for bit:
+    # each landing draws whether it settles).
+    tominaga = case_factory(
+        "cube",
+        name="tominaga",
+        **TINY_CUBE,
+        **{"snowfall.erosion.enabled": True, "snowfall.erosion.uStarThreshold": 10.0},
+    )
+    tominaga_stats = run_case(tominaga, show_progress=False)
+    for a, b in zip(off["stages"], tominaga_stats["stages"], strict=True):
+        assert b["erosion"]["hops"] <= 1e-3 * b["collisions"] + 5
+        assert b["volume"]["deposited"] == pytest.approx(a["volume"]["deposited"], rel=0.01)
     on = case_factory(
         "cube",
         name="on",
