@@ -578,12 +578,14 @@ def summary_line(entry: dict[str, Any]) -> str:
     v = entry["volume"]
     s = entry["seconds"]
     wind = "remeshed" if entry["remeshed"] else entry["windReason"]
+    erosion = entry.get("erosion")
+    scour = f"eroded {v['eroded']:.3g} m³, {erosion['hops']} hops; " if erosion is not None else ""
     return (
         f"stage {entry['stage']}: emitted {v['emitted']:.4g} m³, deposited {v['deposited']:.4g}, "
         f"left {v['left']:.4g}, discarded {v['discarded']:.3g} (packed {v['packed']:.3g}); "
         f"max slope {entry['maxSlopeDeg']:.1f}° "
         f"(bound {90 - entry['thetaAORDeg']:.1f}°); {entry['packages']} packages, "
-        f"{entry['updates']} updates; wind: {wind}; "
+        f"{entry['updates']} updates; {scour}wind: {wind}; "
         + " ".join(f"{k} {t:.1f}s" for k, t in s.items())
     )
 
