@@ -1,4 +1,4 @@
-// Scour zones: the CFD wall faces where u* > u*t, looked up by nearest face centre. See scour.h.
+// Scour zones: the share of a landing that settles, from the nearest CFD wall face. See scour.h.
 #include "snow_core/scour.h"
 
 #include <algorithm>
