@@ -67,10 +67,11 @@ def test_no_package_settles_in_the_scour_strip(scoured):
     _, stats, trace = scoured
     assert stats["hops"] > 100  # measured: see the closing note of issue 8
     # Points with |x| < 0.2 are nearest a scouring face (the faces tile the plane), so no
-    # deposit or pack lands there; 1 mm for the snap to the surface.
+    # deposit or pack lands there; 1 cm (a third of a voxel) for the shift of the collision
+    # plane (eq. 3.24) between the tested landing and the deposit's centre.
     for key in ("deposits", "packs"):
         x = trace[key][:, 0]
-        assert not np.any(np.abs(x) < STRIP - 1e-3), (key, x[np.abs(x) < STRIP])
+        assert not np.any(np.abs(x) < STRIP - 0.01), (key, x[np.abs(x) < STRIP])
     assert closes(stats) < 1e-3
     assert stats["discarded"] < 0.01 * stats["emitted"]
 
@@ -120,8 +121,6 @@ def test_tominaga_law_settles_one_minus_ustar_ratio_squared():
     # u* = u*t/2 on every face: a landing settles with probability 1 - 1/4, so a quarter of
     # the landings hop (binomial, ~12k landings: sigma 0.004; tolerance 0.02).
     _, stats, _ = run(0.1, threshold=0.2, law="tominaga", u_outside=0.1)
-    landings = stats["hops"] + stats["collisions"]
-    landings += stats["unstable_collisions"] + stats["cancelled_collisions"]
-    share = stats["hops"] / landings  # measured 0.257, 0.247, 0.249 for seeds 1-3
+    share = stats["hops"] / stats["scour_landings"]
     assert share == pytest.approx(0.25, abs=0.02), stats
     assert closes(stats) < 1e-3

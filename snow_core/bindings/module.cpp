@@ -133,6 +133,7 @@ nb::dict statsToDict(const snow::StageStats& s) {
   d["packed"] = s.packed;
   d["packed_packages"] = s.packedPackages;
   d["hops"] = s.hops;
+  d["scour_landings"] = s.scourLandings;
   d["max_slope_deg"] = s.maxSlopeDeg;
   d["theta_aor_deg"] = s.thetaAorDeg;
   d["voxels"] = s.voxels;

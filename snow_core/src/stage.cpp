@@ -36,6 +36,8 @@ struct Package {
   uint32_t id = 0;
   int generation = 0;
   bool sliding = false;
+  bool saltating = false;  // sliding, driven by the wind instead of gravity (scour.h)
+  bool settled = false;    // saltation ended here: this spot's landing was tested
   int steps = 0;
   Vec3d anchor{0.0};  // position kTrapSteps steps ago
 };
@@ -51,6 +53,7 @@ struct Event {
   Vec3d impact{0.0}, normal{0.0, 0.0, 1.0};
   bool released = false;
   uint32_t hops = 0;        // landings in a scour zone that saltated on
+  uint32_t landings = 0;    // landings tested against the scour zones
   std::vector<Vec3d> path;  // slide positions (trace only)
 };
 
@@ -71,7 +74,8 @@ class StageRunner {
   bool snap(UnionField& field, Vec3d& x) const;
   bool escape(UnionField& field, Vec3d& x) const;
   bool trapped(Package& pk, Event& ev) const;
-  bool saltate(Package& pk, const Vec3d& at, const Vec3d& n, Event& ev) const;
+  bool saltate(Package& pk, const Vec3d& at, Event& ev) const;
+  bool saltationStep(Package& pk, const Vec3d& n) const;
   void resolve(Package& pk, Event& ev);
   void spawnSlides(double volume, const Vec3d& impact, const Vec3d& n, double x1, int generation);
   void flush();
@@ -181,18 +185,52 @@ bool StageRunner::trapped(Package& pk, Event& ev) const {
   return false;
 }
 
-bool StageRunner::saltate(Package& pk, const Vec3d& at, const Vec3d& n, Event& ev) const {
+bool StageRunner::saltate(Package& pk, const Vec3d& at, Event& ev) const {
   // Where the wind shears the bed (scour.h) only a share of the landing snow settles; the
-  // rest lifts off again, half a voxel off the surface, upward at the saltation lift-off
-  // speed and with the wind along the surface (so it climbs a riser).
+  // rest saltates on along the surface (saltationStep).
   if (scour_.empty()) return false;
   const ScourZones::Landing l = scour_.landing(at);
+  ++ev.landings;
   if (l.stick >= 1.0 || (l.stick > 0.0 && pk.rng.uniform() < l.stick)) return false;
-  Flyer& f = pk.f;
-  f.x = at + n * (0.5 * s_.dx_);
-  Vec3d uw = wind_.velocity(f.x);
-  f.u = uw - n * uw.dot(n) - down_ * saltationLiftOff(l.uStar);
+  pk.f.x = at;
+  pk.f.u = Vec3d(0.0);  // this landing was tested: the next is a hop further
+  pk.sliding = pk.saltating = true;
   ++ev.hops;
+  return true;
+}
+
+bool StageRunner::saltationStep(Package& pk, const Vec3d& n) const {
+  // A saltating package moves along the surface with the wind at the saltation speed
+  // 2.8 u*t and lands once per hop length (Pomeroy & Gray 1990: lift-off sqrt(1.6) u*, so a
+  // hop of 2 sqrt(1.6) u*/g s covers 7.1 u*t u*/g m); each landing settles with the share
+  // scour.h gives. Returns false once it settled (it then rests as a slide package would).
+  Flyer& f = pk.f;
+  const double dx = s_.dx_;
+  const ScourZones::Landing l = scour_.landing(f.x);
+  const double gravity = model_.gravity.length();
+  if (f.u.length() > 0.0) {
+    const double hop = std::max(7.1 * p_.scourThreshold * l.uStar / gravity, 1e-4);
+    const double landings = dx / hop;  // one step covers one voxel
+    const double settle = l.stick >= 1.0 ? 1.0 : 1.0 - std::pow(1.0 - l.stick, landings);
+    if (settle >= 1.0 || (settle > 0.0 && pk.rng.uniform() < settle)) {
+      pk.saltating = false;
+      pk.settled = true;
+      f.u = Vec3d(0.0);
+      return false;
+    }
+  }
+  Vec3d t = wind_.velocity(f.x);
+  t -= n * t.dot(n);
+  if (t.length() < 1e-6) t = wind_.direction() - n * wind_.direction().dot(n);
+  const double speed = 2.8 * p_.scourThreshold;
+  if (t.length() < 1e-6) {  // a wall facing the wind: blown off upward
+    pk.saltating = pk.sliding = false;
+    f.u = -down_ * saltationLiftOff(l.uStar);
+    return true;
+  }
+  f.u = t.unitSafe() * speed;
+  f.x += t.unitSafe() * dx;
+  f.t += dx / speed;
   return true;
 }
 
@@ -236,7 +274,7 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
       const Vec3d g = field.grad(xc);
       if (g.length() < 0.2) continue;
       const Vec3d n = g.unitSafe();
-      if (saltate(pk, xc, n, ev)) continue;
+      if (saltate(pk, xc, ev)) continue;
       const size_t obj = field.nearest(xc);
       CollisionTest ct = testCollision(field, xc, n, pk.volume, pk.radius, smooth(obj), flying_);
       ev.impact = xc;
@@ -264,7 +302,8 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
     const bool stuck = field.phi(f.x) < beta_ && snap(field, f.x);
     const Vec3d g = field.grad(f.x);
     if (!stuck || g.length() < 0.2) {  // dropped away from the surface: fly again
-      pk.sliding = false;
+      if (pk.saltating) f.u -= down_ * saltationLiftOff(scour_.landing(f.x).uStar);
+      pk.sliding = pk.saltating = false;
       ev.released = true;
       continue;
     }
@@ -272,16 +311,22 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
     if (trace_) ev.path.push_back(f.x);
     if (trapped(pk, ev)) return;
     if (n.dot(down_) > 0.0) {  // the surface faces down: release (DESIGN.md)
-      pk.sliding = false;
+      pk.sliding = pk.saltating = false;
       ev.released = true;
       continue;
     }
+    if (pk.saltating && saltationStep(pk, n)) continue;
     const size_t obj = field.nearest(f.x);
     CollisionTest ct = testCollision(field, f.x, n, pk.volume, pk.radius, smooth(obj), slidingSet_);
-    if (ct.verdict == CollisionVerdict::kValid && saltate(pk, f.x, n, ev)) {
-      pk.sliding = false;
+    // A slide package coming to rest where the wind shears the bed saltates on too, and one
+    // that ended its saltation where it cannot rest saltates on (up the windward slope).
+    if (ct.verdict == CollisionVerdict::kValid && !pk.settled && saltate(pk, f.x, ev)) continue;
+    if (pk.settled && ct.verdict != CollisionVerdict::kValid) {
+      pk.settled = false;
+      pk.saltating = true;
       continue;
     }
+    pk.settled = false;
     if (ct.verdict == CollisionVerdict::kValid) {
       ev.kind = EventKind::kDeposit;
       ev.verdict = ct.verdict;
@@ -369,6 +414,7 @@ void StageRunner::pack(double volume, const Vec3d& at) {
 void StageRunner::resolve(Package& pk, Event& ev) {
   if (ev.released) ++st_.released;
   st_.hops += ev.hops;
+  st_.scourLandings += ev.landings;
   if (trace_)
     for (const Vec3d& x : ev.path) {
       s_.trace_.slidePaths.push_back(x);

@@ -92,6 +92,7 @@ struct StageStats {
   uint64_t packedPackages = 0;
   /// Landings in a scour zone (StageParams::scourPoints) that saltated on instead of settling.
   uint64_t hops = 0;
+  uint64_t scourLandings = 0;  ///< landings tested against the scour zones (hops among them)
   double maxSlopeDeg = 0, thetaAorDeg = 0;
   uint64_t voxels = 0;
   double seconds = 0, updateSeconds = 0;
