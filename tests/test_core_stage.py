@@ -201,3 +201,28 @@ def test_progress_and_interrupt():
     with pytest.raises(KeyboardInterrupt):
         scene.run_stage(CALM, p, progress=stop)
     assert seen and {"packages", "collisions", "updates"} <= set(seen[0])
+
+
+def test_avalanche_re_emits_what_it_takes_off():
+    # A 79-degree spike (the -8 C angle of repose allows 65.4 deg) under a light snowfall: where
+    # the stage writes snow on its over-steep flank, the repose relaxation takes the snow above
+    # the repose slope off; that volume goes back out as slide packages, so the bookkeeping
+    # closes and the level set holds what `deposited` says. avalanche_depth = 0 turns it off.
+    def run(depth):
+        scene = sc.Scene(voxel_size=0.02, half_width=3)
+        scene.add_object("ground", *box((-0.6, -0.6, -0.2), (0.6, 0.6, 0.0)), 0.5)
+        scene.apply_deposit("ground", (0, 0, 0), (0, 0, 1), 0.3, 0.06)
+        before = scene.snow_volume()
+        p = make_params(0.002, (-0.1, -0.1, 0.6), (0.2, 0, 0), (0, 0.2, 0), temperature=-8.0)
+        p.avalanche_depth = depth
+        return scene, scene.run_stage(CALM, p, trace=True), before
+
+    scene, stats, before = run(1.0)
+    assert closes(stats) < 1e-3
+    assert stats["avalanched"] > 0 and stats["avalanches"] > 0
+    trace = scene.last_trace()
+    assert len(trace["avalanches"]) == stats["avalanches"]
+    assert trace["avalanche_volumes"].sum() == pytest.approx(stats["avalanched"], rel=1e-9)
+    assert scene.snow_volume() - before == pytest.approx(stats["deposited"], rel=0.05)
+    _, off, _ = run(0.0)
+    assert off["avalanched"] == 0 and off["avalanches"] == 0 and closes(off) < 1e-3

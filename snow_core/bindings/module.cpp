@@ -132,6 +132,8 @@ nb::dict statsToDict(const snow::StageStats& s) {
   d["discarded_steps"] = s.discardedSteps;
   d["packed"] = s.packed;
   d["packed_packages"] = s.packedPackages;
+  d["avalanched"] = s.avalanched;
+  d["avalanches"] = s.avalanches;
   d["max_slope_deg"] = s.maxSlopeDeg;
   d["theta_aor_deg"] = s.thetaAorDeg;
   d["voxels"] = s.voxels;
@@ -254,6 +256,8 @@ NB_MODULE(snow_core, m) {
       .def_rw("slide_deposit_fraction", &snow::StageParams::slideDepositFraction,
               "a slide package rests where this share of its volume can deposit")
       .def_rw("max_generations", &snow::StageParams::maxGenerations)
+      .def_rw("avalanche_depth", &snow::StageParams::avalancheDepth,
+              "angle-of-repose relaxation: repose cone depth in package radii (0 = off)")
       .def_rw("max_flight_steps", &snow::StageParams::maxFlightSteps)
       .def_rw("max_slide_steps", &snow::StageParams::maxSlideSteps)
       .def_rw("entrain_positions", &snow::StageParams::entrainPositions,
@@ -487,11 +491,15 @@ NB_MODULE(snow_core, m) {
                 toNumpy(std::vector<double>(t.discardVolumes), {t.discardVolumes.size()});
             d["packs"] = vec3ToNumpy(t.packs);
             d["pack_volumes"] = toNumpy(std::vector<double>(t.packVolumes), {t.packVolumes.size()});
+            d["avalanches"] = vec3ToNumpy(t.avalanches);
+            d["avalanche_volumes"] =
+                toNumpy(std::vector<double>(t.avalancheVolumes), {t.avalancheVolumes.size()});
             return d;
           },
           "Trace of the last run_stage(trace=True): deposits (N,3), deposit_volumes (N,), "
           "slide_paths (M,3) with slide_path_ids (M,), left (K,3), discards (J,3) with "
-          "discard_volumes (J,), packs (P,3) with pack_volumes (P,).")
+          "discard_volumes (J,), packs (P,3) with pack_volumes (P,), avalanches (Q,3) with "
+          "avalanche_volumes (Q,).")
       .def(
           "last_update_log",
           [](const snow::Scene& s) {

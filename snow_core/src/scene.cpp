@@ -62,6 +62,8 @@ void StageParams::validate(double voxelSize) const {
   if (!(slideDepositFraction >= 0.0 && slideDepositFraction <= 1.0))
     bad("slide_deposit_fraction must be in [0, 1]");
   if (maxGenerations < 1) bad("max_generations must be >= 1");
+  if (!(avalancheDepth >= 0.0 && avalancheDepth <= 10.0))
+    bad("avalanche_depth must be in [0, 10] package radii");
   if (maxFlightSteps < 1 || maxSlideSteps < 1) bad("max_flight_steps/max_slide_steps must be >= 1");
 }
 

@@ -39,6 +39,10 @@ struct Package {
   Vec3d anchor{0.0};  // position kTrapSteps steps ago
 };
 constexpr int kTrapSteps = 400;
+// The repose relaxation starts where the central-difference normal reads steeper than the angle
+// of repose by more than its scatter on a resolved face (an exact cone reads +0.4..+1.8 deg,
+// test_core_scene), and cuts down to the angle of repose itself.
+constexpr double kAvalancheTriggerRad = 2.5 * kPi / 180.0;
 
 enum class EventKind { kLeft, kDiscard, kDeposit, kSplit, kPack };
 
@@ -72,6 +76,7 @@ class StageRunner {
   void resolve(Package& pk, Event& ev);
   void spawnSlides(double volume, const Vec3d& impact, const Vec3d& n, double x1, int generation);
   void flush();
+  void avalanche();
   void pack(double volume, const Vec3d& at);
   bool inDomain(const Vec3d& x) const {
     for (int a = 0; a < 3; ++a)
@@ -102,9 +107,10 @@ class StageRunner {
   std::deque<uint32_t> queue_;
   std::vector<Deposit> buffer_;
   std::unique_ptr<LocalLevelSetUpdater> updater_;
-  std::vector<const FloatGrid*> csnows_;
+  std::vector<const FloatGrid*> csnows_, solids_;
   StageStats st_;
   Clock::time_point t0_, lastReport_;
+  tbb::task_arena* arena_ = nullptr;
 };
 
 void StageRunner::emit(Package& pk, uint32_t id) {
@@ -434,6 +440,7 @@ void StageRunner::flush() {
     }
     spawnSlides(v, d.impact, d.normal, d.radius, d.generation + 1);
   }
+  if (p_.avalancheDepth > 0.0) avalanche();
   rec.collisions = buffer_.size();
   rec.writtenVoxels = updater_->writtenVoxels() - written0;
   rec.renormalizedVoxels = updater_->renormalizedVoxels();
@@ -443,6 +450,41 @@ void StageRunner::flush() {
   st_.updateSeconds += rec.writeSeconds + rec.renormSeconds;
   ++st_.updates;
   buffer_.clear();
+}
+
+void StageRunner::avalanche() {
+  // Where the update left the snow steeper than the angle of repose, the snow above the repose
+  // slope comes down (thesis §3.4.2's slide packages carry it): the level set loses it, the
+  // packages take exactly that volume, so the bookkeeping stays closed.
+  const double alpha = 0.5 * kPi - flying_.thetaAorRad, x1 = p_.packageRadius;
+  std::vector<LocalLevelSetUpdater::Removal> removals;
+  arena_->execute([&] {
+    removals = updater_->relax(solids_, down_, alpha, kAvalancheTriggerRad, p_.avalancheDepth * x1,
+                               2.0 * x1);
+  });
+  for (const auto& r : removals) {
+    st_.deposited -= r.volume;
+    st_.avalanched += r.volume;
+    ++st_.avalanches;
+    if (trace_) {
+      s_.trace_.avalanches.push_back(r.at);
+      s_.trace_.avalancheVolumes.push_back(r.volume);
+    }
+    // Less than a minimum slide package: pooled with the rests' crumbs, which go out as one
+    // package once they make a quarter of one (a package per crumb would carry a shape the grid
+    // cannot hold, re-emitted generation after generation until it is packed).
+    if (r.volume < vMin_) {
+      smallPool_ += r.volume;
+      smallAt_ = r.at;
+      smallN_ = r.normal;
+      if (smallPool_ >= 0.25 * vMin_) {
+        spawnSlides(smallPool_, smallAt_, smallN_, x1, 1);
+        smallPool_ = 0.0;
+      }
+      continue;
+    }
+    spawnSlides(r.volume, r.at, r.normal, x1, 1);
+  }
 }
 
 void StageRunner::report(bool force) {
@@ -509,12 +551,15 @@ StageStats StageRunner::run() {
   for (auto& o : s_.objects_) {
     snows.push_back(o.snow.get());
     csnows.push_back(o.snow.get());
+    solids_.push_back(o.solid.get());
   }
   updater_ = std::make_unique<LocalLevelSetUpdater>(snows, dx, s_.halfWidth_);
+  updater_->trackForRelax(p_.avalancheDepth > 0.0);
   pk_.reserve(size_t(std::min<uint64_t>(nEmit_ * 2 + 16, 1 << 24)));
 
   const int threads = p_.threads > 0 ? p_.threads : tbb::task_arena::automatic;
   tbb::task_arena arena(threads);
+  arena_ = &arena;
   const size_t batchSize = size_t(p_.updateEvery);
   std::vector<uint32_t> batch;
   std::vector<Event> events;

@@ -44,6 +44,31 @@ class LocalLevelSetUpdater {
   /// measured union volume (usually 0: the interface voxels are not touched).
   double renormalize();
 
+  /// Snow taken off by relax(): @a volume [m^3] lost around @a at, @a normal the new surface's.
+  struct Removal {
+    Vec3d at{0.0}, normal{0.0};
+    double volume = 0;
+  };
+
+  /// @brief Angle-of-repose relaxation (an avalanche step) around the voxels written since the
+  /// last call: the snow may hold no slope steeper than @a alphaRad (90 deg - theta_AOR) from
+  /// the horizontal, so every point must carry the repose cone beneath it, apex at the point,
+  /// axis along @a down, flanks at alphaRad, @a height deep. The level set becomes its erosion by
+  /// that cone, phi' = max(phi, max over the cone of phi), never below the solids @a solids (one
+  /// per snow grid, the same order): slopes within the bound are left as they are; steeper faces
+  /// lower than @a height are cut to the repose slope from their foot, taller ones shaved by a
+  /// layer. Evaluated only above the over-steep interface voxels (up-facing, steeper than
+  /// alphaRad + @a triggerRad) of the written region, in the up-pointing cone where the erosion
+  /// can act.
+  /// @details phi' stays 1-Lipschitz and never over-estimates the distance to the eroded
+  /// surface outside nor the depth inside (the same bound the deposits' min keeps), so no
+  /// renormalisation follows. Returns the lost volume (measured as the deposits' gain is),
+  /// grouped in cells of @a cell [m], for the caller to re-emit as slide packages.
+  std::vector<Removal> relax(const std::vector<const FloatGrid*>& solids, const Vec3d& down,
+                             double alphaRad, double triggerRad, double height, double cell);
+  /// Remember the voxels written for relax() (off by default).
+  void trackForRelax(bool on) { trackRecent_ = on; }
+
   /// Voxels written since construction / renormalised in the last renormalize() call.
   size_t writtenVoxels() const { return written_; }
   size_t renormalizedVoxels() const { return renormalized_; }
@@ -64,6 +89,8 @@ class LocalLevelSetUpdater {
   std::vector<FloatGrid::Accessor> acc_;
   double dx_, w_;
   std::vector<std::vector<Coord>> changed_;
+  std::vector<Coord> recent_;  // written since the last relax() (all objects)
+  bool trackRecent_ = false;
   size_t written_ = 0, renormalized_ = 0;
 };
 

@@ -57,6 +57,10 @@ struct StageParams {
   double liftRadiusMax = 0.2;         ///< R of eq. 3.6 drawn in [0, this]; 0 disables lift
   double slideDepositFraction = 0.5;  ///< slide packages rest where h >= this share of flat h
   int maxGenerations = 24;            ///< rest-volume re-emissions before a rest is packed
+  /// Angle-of-repose relaxation after each level-set update (an avalanche step,
+  /// LocalLevelSetUpdater::relax): depth of the repose cone every snow point must carry, in
+  /// package radii; the snow cut off goes back out as slide packages. 0 disables it.
+  double avalancheDepth = 1.0;
   int maxFlightSteps = 200000;
   int maxSlideSteps = 20000;
   /// Extra packages (erosion re-entrainment, erosion.h): emitted after the source packages
@@ -83,6 +87,10 @@ struct StageStats {
   /// shape flat ground holds (squeezed into gaps the grid cannot resolve).
   double packed = 0;
   uint64_t packedPackages = 0;
+  /// Snow the angle-of-repose relaxation took off the level set and re-emitted as slide
+  /// packages (deposited is net of it), and the number of removals.
+  double avalanched = 0;
+  uint64_t avalanches = 0;
   double maxSlopeDeg = 0, thetaAorDeg = 0;
   uint64_t voxels = 0;
   double seconds = 0, updateSeconds = 0;
@@ -99,15 +107,17 @@ using ProgressFn = std::function<bool(const Progress&)>;
 
 /// What trace=true records.
 struct Trace {
-  std::vector<Vec3d> deposits;         ///< impact points of buffered deposits
-  std::vector<double> depositVolumes;  ///< volume each gained on the level set
-  std::vector<Vec3d> slidePaths;       ///< successive slide package positions
-  std::vector<uint32_t> slidePathIds;  ///< package id per slide path point
-  std::vector<Vec3d> left;             ///< where packages left the domain
-  std::vector<Vec3d> discards;         ///< where volume was discarded
-  std::vector<double> discardVolumes;  ///< volume discarded there
-  std::vector<Vec3d> packs;            ///< where squeezed rests were packed (StageStats::packed)
-  std::vector<double> packVolumes;     ///< volume packed there
+  std::vector<Vec3d> deposits;           ///< impact points of buffered deposits
+  std::vector<double> depositVolumes;    ///< volume each gained on the level set
+  std::vector<Vec3d> slidePaths;         ///< successive slide package positions
+  std::vector<uint32_t> slidePathIds;    ///< package id per slide path point
+  std::vector<Vec3d> left;               ///< where packages left the domain
+  std::vector<Vec3d> discards;           ///< where volume was discarded
+  std::vector<double> discardVolumes;    ///< volume discarded there
+  std::vector<Vec3d> packs;              ///< where squeezed rests were packed (StageStats::packed)
+  std::vector<double> packVolumes;       ///< volume packed there
+  std::vector<Vec3d> avalanches;         ///< where the repose relaxation took snow off
+  std::vector<double> avalancheVolumes;  ///< volume taken off there (re-emitted)
   void clear() { *this = Trace(); }
 };
 
