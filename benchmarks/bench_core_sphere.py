@@ -5,6 +5,10 @@ level-set update at 128^3, 256^3 and 512^3 effective.
 Prints a summary and writes benchmarks/results/core_sphere.json (core_sphere_quick.json with
 --quick, so a quick run never replaces the full figures). Run:
     PYTHONPATH=build/dev-core:. python3 benchmarks/bench_core_sphere.py [--quick]
+        [--temperature T] [--avalanche-depth D] [--no-scaling]
+--temperature runs saturation at T only, --avalanche-depth sets StageParams.avalanche_depth
+(0 turns the angle-of-repose relaxation off), --no-scaling skips the update-cost part; any of
+them writes core_sphere_<options>.json instead.
 """
 
 from __future__ import annotations
@@ -33,8 +37,12 @@ def scene_at(voxel: float, ground_half: float = 1.6) -> sc.Scene:
     return scene
 
 
+AVALANCHE_DEPTH = sc.StageParams().avalanche_depth
+
+
 def params(volume: float, stage: int, voxel: float, temperature: float, radius: float):
     p = sc.StageParams()
+    p.avalanche_depth = AVALANCHE_DEPTH
     p.temperature = temperature
     p.volume = volume
     p.stage = stage
@@ -63,7 +71,10 @@ def saturation(temperature: float, voxel: float, radius: float, stage_depth: flo
         caps.append(cap_volume(scene, voxel))
         runs.append(
             {
-                **{key: st[key] for key in ("emitted", "deposited", "discarded", "left", "packed")},
+                **{
+                    key: st[key]
+                    for key in ("emitted", "deposited", "discarded", "left", "packed", "avalanched")
+                },
                 "packages": st["packages"],
                 "slide_packages": st["slide_packages"],
                 "collisions": st["collisions"],
@@ -90,6 +101,8 @@ def saturation(temperature: float, voxel: float, radius: float, stage_depth: flo
             f" {st['packages']} packages, {st['collisions']} collisions,"
             f" discarded {st['discarded'] / st['emitted']:.2%},"
             f" packed {st['packed'] / st['emitted']:.2%},"
+            f" avalanched {st['avalanched'] / st['emitted']:.2%},"
+            f" deposited {st['deposited'] / st['emitted']:.2%},"
             f" slope {st['max_slope_deg']:.1f}°",
             flush=True,
         )
@@ -150,13 +163,34 @@ def update_scaling(radius: float, quick: bool):
     return rows
 
 
+def option(name: str) -> float | None:
+    if name not in sys.argv:
+        return None
+    return float(sys.argv[sys.argv.index(name) + 1])
+
+
 def main() -> None:
+    global AVALANCHE_DEPTH
     quick = "--quick" in sys.argv
+    only, depth = option("--temperature"), option("--avalanche-depth")
+    scaling = "--no-scaling" not in sys.argv
+    tag = "".join(
+        [f"_T{only:g}" if only is not None else "", f"_av{depth:g}" if depth is not None else ""]
+        + ([] if scaling else ["_noscaling"])
+    )
+    if depth is not None:
+        AVALANCHE_DEPTH = depth
     voxel, radius = 2.0 / 128, 0.05
     print(f"snow_core {sc.openvdb_version()}: sphere r=1 m, voxel {voxel:.4f} m (128^3 effective)")
-    result = {"openvdb": sc.openvdb_version(), "saturation": [], "update_scaling": []}
+    result = {
+        "openvdb": sc.openvdb_version(),
+        "avalanche_depth": AVALANCHE_DEPTH,
+        "saturation": [],
+        "update_scaling": [],
+    }
     # --quick: one temperature, two stages (about 4 min at load 6 with both, half of that now).
-    for t in (-8.0,) if quick else (-8.0, -2.0):
+    temperatures = (-8.0,) if quick else (-8.0, -2.0)
+    for t in (only,) if only is not None else temperatures:
         result["saturation"].append(saturation(t, voxel, radius, 0.15, 2 if quick else 12))
         s = result["saturation"][-1]
         print(
@@ -164,9 +198,10 @@ def main() -> None:
             f"{s['packages_per_second']:.0f} packages/s, saturated={s['saturated']}",
             flush=True,
         )
-    print("update cost vs resolution (same snowfall):")
-    result["update_scaling"] = update_scaling(radius, quick)
-    out = RESULTS / f"core_sphere{'_quick' if quick else ''}.json"
+    if scaling:
+        print("update cost vs resolution (same snowfall):")
+        result["update_scaling"] = update_scaling(radius, quick)
+    out = RESULTS / f"core_sphere{'_quick' if quick else ''}{tag}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"quick": quick, **result}, indent=1))
     print(f"wrote {out}")
