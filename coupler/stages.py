@@ -481,6 +481,7 @@ class StageLoop:
             "left": core["left"],
             "discarded": core["discarded"],
             "packed": core["packed"],
+            "avalanched": core["avalanched"],
         }
         return {
             "stage": stage,
