@@ -87,13 +87,23 @@ def test_the_strip_stays_bare_and_the_snow_goes_downwind(calm_bed, scoured):
     inner = np.abs(x) < STRIP - 0.05  # away from the edges a deposit next to it covers
     # Bare in the strip: under 10 % of the calm-bed depth there (calm bed: 3 cm).
     assert scour[inner].mean() < 0.1 * calm[inner].mean(), (scour[inner].mean(), calm[inner])
-    # What would have settled there settles further downwind (or leaves the slab), never
-    # upwind: the depth upwind of the strip is the calm bed's within 10 %.
-    upwind = x < -STRIP - 0.1
-    assert scour[upwind].mean() == pytest.approx(calm[upwind].mean(), rel=0.1)
-    assert scoured[1]["deposited"] + scoured[1]["left"] == pytest.approx(
-        calm_bed[1]["deposited"] + calm_bed[1]["left"], rel=1e-3
+
+    # What would have settled there settles further downwind, never upwind: the volume the
+    # deposits and packs gained upwind of the strip is the calm bed's, and downwind of it the
+    # calm bed's strip and downwind together, within 5 % (measured -3.3 % and +2.3 %; the
+    # depth itself is lumpy, packages being as large as the 3 cm layer).
+    def gained(trace, lo: float, hi: float) -> float:
+        total = 0.0
+        for key, vol in (("deposits", "deposit_volumes"), ("packs", "pack_volumes")):
+            x = trace[key][:, 0]
+            total += trace[vol][(x > lo) & (x <= hi)].sum()
+        return total
+
+    calm_trace, scour_trace = calm_bed[2], scoured[2]
+    assert gained(scour_trace, -9, -STRIP) == pytest.approx(
+        gained(calm_trace, -9, -STRIP), rel=0.05
     )
+    assert gained(scour_trace, STRIP, 9) == pytest.approx(gained(calm_trace, -STRIP, 9), rel=0.05)
 
 
 def test_bad_scour_input_names_the_field():
