@@ -296,7 +296,11 @@ def main() -> None:
         (RESULTS / f"erosion_cube{suffix}.json").write_text(json.dumps(results, indent=1))
         for label in runs:
             d = results[label]["depth"]
-            ratios = ", ".join(f"{k} {d[k]['ratio']:.3f}" for k in d if isinstance(d[k], dict))
+            ratios = ", ".join(
+                f"{k} {d[k]['ratio']:.3f}"
+                for k in d
+                if isinstance(d[k], dict) and k != "centreline"
+            )
             print(f"{label}: upstream {d['upstreamDepth']:.4f} m; {ratios}")
         if args.noise_reference is not None:
             label = next(iter(runs))
