@@ -134,3 +134,31 @@ def test_tominaga_law_settles_one_minus_ustar_ratio_squared():
     share = stats["hops"] / stats["scour_landings"]
     assert share == pytest.approx(0.25, abs=0.02), stats
     assert closes(stats) < 1e-3
+
+
+def test_saltation_against_a_wall_settles_at_its_foot():
+    # Scour everywhere (u* = 0.5 > u*t) on a slab with a wall across the wind at x = 0.3: the
+    # saltating snow cannot climb the wall, its flux converges at the foot and settles there
+    # (stats saltation_stops) instead of being packed as stuck packages (was 40 % packed).
+    scene = sc.Scene(voxel_size=0.03, half_width=3)
+    scene.add_object("ground", *box((-1.2, -1.2, -0.3), (1.2, 1.2, 0.0)), 0.8)
+    scene.add_object("wall", *box((0.3, -1.2, -0.01), (0.6, 1.2, 0.5)), 0.5)
+    p = sc.StageParams()
+    p.temperature, p.volume = -3.0, 0.03 * 1.6 * 1.6
+    p.source_origin, p.source_u, p.source_v = (-1.6, -0.8, 0.3), (1.6, 0, 0), (0, 1.6, 0)
+    p.package_radius, p.min_slide_radius = 0.04, 0.03
+    points, u_star = faces(0.5, 0.5)
+    ground = (points[:, 0] < 0.3) | (points[:, 0] > 0.6)
+    p.scour_points = [tuple(q) for q in points[ground]]
+    p.scour_sizes = [FACE] * int(ground.sum())
+    p.scour_u_star = u_star[ground].tolist()
+    p.scour_threshold = 0.2
+    stats = scene.run_stage(WIND, p, trace=True)
+    assert closes(stats) < 1e-3
+    assert stats["saltation_stops"] > 0
+    assert stats["packed"] < 0.1 * stats["emitted"]  # measured 3.6 %
+    # What settles lies against the wall's foot (within 0.3 m upwind of it), not on the
+    # scoured ground before it; the rest leaves the slab.
+    x = scene.last_trace()["deposits"][:, 0]
+    v = scene.last_trace()["deposit_volumes"]
+    assert v[(x > 0.0) & (x < 0.35)].sum() > 0.9 * v[x < 0.35].sum()  # measured 0.99

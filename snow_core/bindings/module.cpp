@@ -134,6 +134,7 @@ nb::dict statsToDict(const snow::StageStats& s) {
   d["packed_packages"] = s.packedPackages;
   d["hops"] = s.hops;
   d["scour_landings"] = s.scourLandings;
+  d["saltation_stops"] = s.saltationStops;
   d["avalanched"] = s.avalanched;
   d["avalanches"] = s.avalanches;
   d["max_slope_deg"] = s.maxSlopeDeg;

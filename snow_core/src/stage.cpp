@@ -38,6 +38,8 @@ struct Package {
   bool sliding = false;
   bool saltating = false;  // sliding, driven by the wind instead of gravity (scour.h)
   bool settled = false;    // saltation ended here: this spot's landing was tested
+  bool saltated = false;   // has saltated since it was emitted
+  bool stopped = false;    // its saltation was stopped (it settles like any package now)
   int steps = 0;
   Vec3d anchor{0.0};  // position kTrapSteps steps ago
 };
@@ -58,6 +60,7 @@ struct Event {
   bool released = false;
   uint32_t hops = 0;        // landings in a scour zone that saltated on
   uint32_t landings = 0;    // landings tested against the scour zones
+  uint32_t stops = 0;       // saltation stopped where it got nowhere
   std::vector<Vec3d> path;  // slide positions (trace only)
 };
 
@@ -81,7 +84,8 @@ class StageRunner {
   bool saltate(Package& pk, const Vec3d& at, Event& ev) const;
   bool saltationStep(Package& pk, const Vec3d& n) const;
   void resolve(Package& pk, Event& ev);
-  void spawnSlides(double volume, const Vec3d& impact, const Vec3d& n, double x1, int generation);
+  void spawnSlides(double volume, const Vec3d& impact, const Vec3d& n, double x1, int generation,
+                   bool stopped = false);
   void flush();
   void avalanche();
   void pack(double volume, const Vec3d& at);
@@ -183,6 +187,15 @@ bool StageRunner::trapped(Package& pk, Event& ev) const {
   if (pk.steps % kTrapSteps != 0) return false;
   const double dx = s_.dx_;
   if (pk.steps > 0 && (pk.f.x - pk.anchor).length() < 2.0 * dx) {
+    if (pk.saltated && !pk.stopped) {
+      // Saltation that gets nowhere (against a wall it cannot climb, where the surface
+      // winds meet): the flux converges, so the snow settles here like any package.
+      pk.stopped = true;
+      pk.saltating = false;
+      pk.anchor = pk.f.x;
+      ++ev.stops;
+      return false;
+    }
     ev.kind = EventKind::kPack;
     ev.impact = pk.f.x;
     return true;
@@ -194,13 +207,13 @@ bool StageRunner::trapped(Package& pk, Event& ev) const {
 bool StageRunner::saltate(Package& pk, const Vec3d& at, Event& ev) const {
   // Where the wind shears the bed (scour.h) only a share of the landing snow settles; the
   // rest saltates on along the surface (saltationStep).
-  if (scour_.empty()) return false;
+  if (scour_.empty() || pk.stopped) return false;
   const ScourZones::Landing l = scour_.landing(at);
   ++ev.landings;
   if (l.stick >= 1.0 || (l.stick > 0.0 && pk.rng.uniform() < l.stick)) return false;
   pk.f.x = at;
   pk.f.u = Vec3d(0.0);  // this landing was tested: the next is a hop further
-  pk.sliding = pk.saltating = true;
+  pk.sliding = pk.saltating = pk.saltated = true;
   ++ev.hops;
   return true;
 }
@@ -327,7 +340,7 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
     // A slide package coming to rest where the wind shears the bed saltates on too, and one
     // that ended its saltation where it cannot rest saltates on (up the windward slope).
     if (ct.verdict == CollisionVerdict::kValid && !pk.settled && saltate(pk, f.x, ev)) continue;
-    if (pk.settled && ct.verdict != CollisionVerdict::kValid) {
+    if (pk.settled && !pk.stopped && ct.verdict != CollisionVerdict::kValid) {
       pk.settled = false;
       pk.saltating = true;
       continue;
@@ -356,7 +369,7 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
 }
 
 void StageRunner::spawnSlides(double volume, const Vec3d& impact, const Vec3d& n, double x1,
-                              int generation) {
+                              int generation, bool stopped) {
   if (volume <= 0.0) return;
   if (generation > p_.maxGenerations) {
     pack(volume, impact);
@@ -385,6 +398,7 @@ void StageRunner::spawnSlides(double volume, const Vec3d& impact, const Vec3d& n
     pk.radius = r;
     pk.generation = generation;
     pk.sliding = true;
+    pk.saltated = pk.stopped = stopped;  // the rest of a stopped saltation stays put
     queue_.push_back(id);
     ++st_.slidePackages;
   }
@@ -421,6 +435,7 @@ void StageRunner::resolve(Package& pk, Event& ev) {
   if (ev.released) ++st_.released;
   st_.hops += ev.hops;
   st_.scourLandings += ev.landings;
+  st_.saltationStops += ev.stops;
   if (trace_)
     for (const Vec3d& x : ev.path) {
       s_.trace_.slidePaths.push_back(x);
@@ -456,7 +471,7 @@ void StageRunner::resolve(Package& pk, Event& ev) {
       else
         ++st_.unstable;
       ++done_;
-      spawnSlides(pk.volume, ev.impact, ev.normal, pk.radius, pk.generation + 1);
+      spawnSlides(pk.volume, ev.impact, ev.normal, pk.radius, pk.generation + 1, pk.stopped);
       break;
   }
 }
@@ -509,7 +524,7 @@ void StageRunner::flush() {
       }
       continue;
     }
-    spawnSlides(v, d.impact, d.normal, d.radius, d.generation + 1);
+    spawnSlides(v, d.impact, d.normal, d.radius, d.generation + 1, pk_[d.package].stopped);
   }
   if (p_.avalancheDepth > 0.0) avalanche();
   rec.collisions = buffer_.size();

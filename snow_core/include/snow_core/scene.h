@@ -97,6 +97,9 @@ struct StageStats {
   /// Landings in a scour zone (StageParams::scourPoints) that saltated on instead of settling.
   uint64_t hops = 0;
   uint64_t scourLandings = 0;  ///< landings tested against the scour zones (hops among them)
+  /// Saltating packages held in place 400 steps (against a wall, where surface winds meet):
+  /// their saltation stops and they settle like any package (flux convergence).
+  uint64_t saltationStops = 0;
   /// Snow the angle-of-repose relaxation took off the level set and re-emitted as slide
   /// packages (deposited is net of it), and the number of removals.
   double avalanched = 0;
