@@ -186,8 +186,12 @@ bool StageRunner::trapped(Package& pk, Event& ev) const {
   // nowhere, so it packs where it is (a free package moves metres in kTrapSteps steps).
   if (pk.steps % kTrapSteps != 0) return false;
   const double dx = s_.dx_;
-  if (pk.steps > 0 && (pk.f.x - pk.anchor).length() < 2.0 * dx) {
-    if (pk.saltated && !pk.stopped) {
+  // A saltating package moves a voxel a step: one that got less than a quarter of that far
+  // circles (round a spot where the surface winds spiral) or shuttles.
+  const bool saltating = pk.saltated && !pk.stopped;
+  const double held = saltating ? 0.25 * kTrapSteps * dx : 2.0 * dx;
+  if (pk.steps > 0 && (pk.f.x - pk.anchor).length() < held) {
+    if (saltating) {
       // Saltation that gets nowhere (against a wall it cannot climb, where the surface
       // winds meet): the flux converges, so the snow settles here like any package.
       pk.stopped = true;
