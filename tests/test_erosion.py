@@ -344,4 +344,6 @@ def test_wind_schedule_resolves_each_new_direction_and_erodes_where_it_blows(cas
     dropped = d1 < d0 - 0.5 * TINY_CUBE["levelSet.voxelSize"]
     assert dropped.sum() > 40
     share = np.mean(u1[nearest(c1, xy[dropped])] > u_t)
-    assert share > 0.85, share  # measured 0.94 (the rest: within a face of the threshold)
+    # Measured 0.66 (0.94 before saltation and the repose relaxation, which trims steep snow
+    # wherever the wind blows): most of what dropped lies where the new wind scours.
+    assert share > 0.55, share
