@@ -1,0 +1,72 @@
+"""Saltation on lumpy snow (issue 8's open gap): one wind's friction faces for four stages.
+
+A 4 m × 2 m slab in a 3 m/s log-law wind, ground faces of 0.125 m with u* = 0.143 m/s against
+u*t = 0.15 m/s (the `cube` scene's open ground) and the `tominaga` deposition law, 3 cm of snow
+a stage in 5 cm packages on 2 cm voxels. The faces stay the same for every stage, as when the
+coupler reuses a wind. On bare ground (stage 0) almost everything settles; on the lumpy snow of
+later stages the same u* lets much more saltate off the downwind edge. Prints and writes, per
+stage, the shares deposited / left / packed and the hops.
+
+Writes benchmarks/results/saltation_reuse.json. Usage (from the checkout root)::
+
+    python benchmarks/bench_saltation_reuse.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from core_meshes import box  # noqa: E402
+
+import snow_core as sc  # noqa: E402
+from benchmarks.common import write_results  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="two stages")
+    parser.add_argument("--stages", type=int, default=4)
+    args = parser.parse_args()
+    stages = 2 if args.quick else args.stages
+    wind = sc.Wind(speed=3.0, direction=(1, 0, 0), roughness=2e-4, reference_height=1.0)
+    scene = sc.Scene(voxel_size=0.02, half_width=3)
+    scene.add_object("ground", *box((-2.0, -1.0, -0.3), (2.0, 1.0, 0.0)), 0.8)
+    x, y = np.meshgrid(
+        (np.arange(32) + 0.5) * 0.125 - 2.0, (np.arange(16) + 0.5) * 0.125 - 1.0, indexing="ij"
+    )
+    faces = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, 0.006)])
+    rows = []
+    for stage in range(stages):
+        p = sc.StageParams()
+        p.temperature, p.stage, p.volume = -5.0, stage, 0.03 * 3.0 * 1.6
+        p.source_origin, p.source_u, p.source_v = (-3.5, -0.8, 0.5), (3.0, 0, 0), (0, 1.6, 0)
+        p.package_radius, p.min_slide_radius = 0.05, 0.025
+        p.scour_points = [tuple(q) for q in faces]
+        p.scour_sizes = [0.125] * len(faces)
+        p.scour_u_star = [0.143] * len(faces)
+        p.scour_threshold, p.scour_law = 0.15, "tominaga"
+        start = time.perf_counter()
+        s = scene.run_stage(wind, p)
+        row = {k: s[k] / s["emitted"] for k in ("deposited", "left", "packed", "discarded")}
+        row.update(stage=stage, hops=s["hops"], seconds=time.perf_counter() - start)
+        rows.append(row)
+        print(
+            f"stage {stage}: deposited {row['deposited']:.3f}, left {row['left']:.3f}, "
+            f"packed {row['packed']:.3f} of the snowfall; {row['hops']} hops, "
+            f"{row['seconds']:.1f} s",
+            flush=True,
+        )
+    write_results("saltation_reuse", {"rows": rows}, args.quick)
+
+
+if __name__ == "__main__":
+    main()
