@@ -433,7 +433,7 @@ class StageLoop:
             self._write_stage(stage, sampled)
         entry = self._stage_entry(stage, core, wind_info, timer, before)
         if erosion_info is not None:
-            erosion_info["hops"] = int(core["hops"])  # landings where u* > u*t that saltated on
+            erosion_info["hops"] = int(core["hops"])  # landings that did not settle: saltated on
             entry["erosion"] = erosion_info
         self.stats["stages"].append(entry)
         write_json(self.snow_dir / STATS_FILE, self.stats)
@@ -444,8 +444,8 @@ class StageLoop:
         self, stage: int, params: snow_core.StageParams, moved: float = 0.0
     ) -> dict[str, Any]:
         """Erode the snow where u* > u*t (Naaim law, coupler/friction.py); the eroded volume
-        becomes this stage's entrained packages (``params.entrain_*``). The same faces are the
-        scour zones (``params.scour_*``): packages landing where u* > u*t saltate on."""
+        becomes this stage's entrained packages (``params.entrain_*``). The same faces set how
+        much of what lands settles (``params.scour_*``, ``snowfall.erosion.deposition``)."""
         props = self.props
         faces = read_friction(self.case_dir, self.wind_case.time_name(stage))
         seconds = props.snowfall.duration * HOURS / props.snowfall.stages
