@@ -326,7 +326,7 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
     const Vec3d g = field.grad(f.x);
     if (!stuck || g.length() < 0.2) {  // dropped away from the surface: fly again
       if (pk.saltating) f.u -= down_ * saltationLiftOff(scour_.landing(f.x).uStar);
-      pk.sliding = pk.saltating = false;
+      pk.sliding = pk.saltating = pk.settled = false;
       ev.released = true;
       continue;
     }
@@ -341,16 +341,22 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
     if (pk.saltating && saltationStep(pk, n)) continue;
     const size_t obj = field.nearest(f.x);
     CollisionTest ct = testCollision(field, f.x, n, pk.volume, pk.radius, smooth(obj), slidingSet_);
-    // A slide package coming to rest where the wind shears the bed saltates on too, and one
-    // that ended its saltation where it cannot rest saltates on (up the windward slope).
+    // A slide package coming to rest where the wind shears the bed saltates on too.
     if (ct.verdict == CollisionVerdict::kValid && !pk.settled && saltate(pk, f.x, ev)) continue;
-    if (pk.settled && !pk.stopped && ct.verdict != CollisionVerdict::kValid) {
+    const Vec3d gv = model_.gravity;
+    const Vec3d a = (gv - n * gv.dot(n)) * p_.slideAcceleration;  // eq. 3.11-3.13
+    // Saltation that ended where the snow cannot rest: on a windward slope (downhill is upwind)
+    // it climbs on; elsewhere it slides down by gravity to a rest, as on a dune's lee face,
+    // without a new landing test (its landing settled already; sliding back down a windward
+    // face and testing again would loop).
+    if (pk.settled && !pk.stopped && ct.verdict != CollisionVerdict::kValid &&
+        a.dot(wind_.velocity(f.x)) < 0.0) {
       pk.settled = false;
       pk.saltating = true;
       continue;
     }
-    pk.settled = false;
     if (ct.verdict == CollisionVerdict::kValid) {
+      pk.settled = false;
       ev.kind = EventKind::kDeposit;
       ev.verdict = ct.verdict;
       ev.deposit = ct.deposit;
@@ -359,9 +365,7 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
       ev.normal = n;
       return;
     }
-    const Vec3d gv = model_.gravity;
-    const Vec3d a = (gv - n * gv.dot(n)) * p_.slideAcceleration;  // eq. 3.11-3.13
-    f.u -= n * f.u.dot(n);                                        // stay on the tangent plane
+    f.u -= n * f.u.dot(n);  // stay on the tangent plane
     const double us = f.u.length(), al = a.length();
     // At most one voxel per step (eq. 3.15 solved for the distance dx), at most 0.1 s.
     const double den = us + std::sqrt(us * us + 2.0 * al * dx);
