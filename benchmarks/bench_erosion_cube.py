@@ -229,6 +229,12 @@ def main() -> None:
         "--near-cell-size", type=float, default=0.0625, help="wind.nearCellSize (0: none)"
     )
     parser.add_argument("--near-distance", type=float, default=1.0, help="wind.nearDistance")
+    parser.add_argument(
+        "--remesh-tolerance",
+        type=float,
+        default=None,
+        help="wind.remeshTolerance (default 2 cells; 0 re-solves the wind every stage)",
+    )
     parser.add_argument("--seed", type=int, default=None, help="seed (default: the scene's)")
     parser.add_argument("--only", choices=("off", "on"), default=None, help="one run only")
     parser.add_argument("--tag", default="", help="name the outputs (keeps the shipped ones)")
@@ -259,6 +265,8 @@ def main() -> None:
         base.update({"wind.nearDistance": args.near_distance})
     if args.seed is not None:
         base["seed"] = args.seed
+    if args.remesh_tolerance is not None:
+        base["wind.remeshTolerance"] = args.remesh_tolerance
     if args.deposition is not None:
         base["snowfall.erosion.deposition"] = args.deposition
     labels = [(k, v) for k, v in (("off", False), ("on", True)) if args.only in (None, k)]

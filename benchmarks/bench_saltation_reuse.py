@@ -1,11 +1,12 @@
-"""Saltation on lumpy snow (issue 8's open gap): one wind's friction faces for four stages.
+"""Saltation on lumpy snow (issue 8): one wind's friction faces for four stages.
 
 A 4 m × 2 m slab in a 3 m/s log-law wind, ground faces of 0.125 m with u* = 0.143 m/s against
 u*t = 0.15 m/s (the `cube` scene's open ground) and the `tominaga` deposition law, 3 cm of snow
 a stage in 5 cm packages on 2 cm voxels. The faces stay the same for every stage, as when the
 coupler reuses a wind. On bare ground (stage 0) almost everything settles; on the lumpy snow of
-later stages the same u* lets much more saltate off the downwind edge. Prints and writes, per
-stage, the shares deposited / left / packed and the hops.
+later stages a saltation that settles where the snow cannot rest climbs on (windward slopes) or
+slides down by gravity (elsewhere), so less settles and more saltates off the downwind edge.
+Prints and writes, per stage, the shares deposited / left / packed and the hops.
 
 Writes benchmarks/results/saltation_reuse.json. Usage (from the checkout root)::
 
