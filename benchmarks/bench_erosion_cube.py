@@ -12,8 +12,9 @@ undisturbed depth (x in [-4, -2.5], |y| < 3.5):
 - ``upwindCorners``: outside the cube, within 0.3 m of the corners (-0.5, ±0.5);
 - ``sides``: 0.05–0.35 m off the side faces y = ±0.5, x in [-0.5, 0.5];
 - ``front``: 0.05–0.35 m in front of the windward face x = -0.5, |y| < 0.35;
-- ``upwind``: 0.35–1.25 m in front of it, |y| < 0.35 (added after the centreline showed the
-  front drift there, where the upstream separation lowers u*);
+- ``nearUpwind``: 0.35–0.75 m in front of it and ``windwardDrift``: 0.75–2 m, |y| < 0.35
+  (added after the centreline showed a scour ring round the cube and the windward drift
+  beyond it, where the upstream separation lowers u*);
 - ``flanks``: 0.35–1 m off the side faces, x in [-0.5, 1.5] (where this mesh's u* peaks,
   beyond the separation bubble on the sides); ``lee``: x in [0.55, 1.5], |y| < 0.35;
 
@@ -26,7 +27,8 @@ docs/erosion_cube_on.png and docs/erosion_cube_centreline.png. Usage (from the c
 
     python benchmarks/bench_erosion_cube.py [--work DIR] [--analyse-only]
         [--near-cell-size 0.0625 [--near-distance 1]] [--seed N] [--only off] [--tag NAME]
-        [--deposition threshold|tominaga]
+        [--deposition threshold|tominaga] [--remesh-tolerance 2]
+        [--turbulence-model kEpsilon|realizableKE|RNGkEpsilon]
 
 ``--near-cell-size`` sets ``wind.nearCellSize`` (default 0.0625 m: finer cells, bare ground
 included, within ``--near-distance`` of the cube; see bench_cube_ustar.py; 0 for none).
@@ -69,10 +71,11 @@ BASE: dict[str, Any] = {
     "packages.minSlideRadius": 0.025,
     "wind.cellSize": 0.5,
     # 0.125 m surface cells, no level 3: on the bumpy snow of stage 1 level 3 tripled the
-    # mesh (56k -> 160k cells, 6 min per solve here). The wind is re-solved once the snow
-    # moved 0.25 m (remeshTolerance 2 cells).
+    # mesh (56k -> 160k cells, 6 min per solve here). The wind is re-solved every stage:
+    # reusing the bare-ground wind (--remesh-tolerance 2) halves the cost but lets the snow
+    # creep off the upstream ground (its depth 29 % low) and over-feeds the drifts.
     "wind.surfaceLevel": [2, 2],
-    "wind.remeshTolerance": 2.0,
+    "wind.remeshTolerance": 0.0,
     "wind.iterations": 300,
     "wind.sampleSpacing": 0.1,
 }
@@ -95,8 +98,10 @@ def region_masks(x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
         # Where this CFD puts the side maximum of u*: beyond the separation bubble on the sides.
         "flanks": (x >= -0.5) & (x <= 1.5) & (off_side > 0.35) & (off_side <= 1.0),
         "front": (np.abs(y) <= 0.35) & (off_front >= 0.05) & (off_front <= 0.35),
-        # Where the upstream separation slows the wind: 0.35-1.25 m (1.25 H) before the face.
-        "upwind": (np.abs(y) <= 0.35) & (off_front > 0.35) & (off_front <= 1.25),
+        # The rest of the scour ring before the face, then the windward drift beyond it, where
+        # the upstream separation slows the wind (0.75-2 m, up to 2 H before the face).
+        "nearUpwind": (np.abs(y) <= 0.35) & (off_front > 0.35) & (off_front <= 0.75),
+        "windwardDrift": (np.abs(y) <= 0.35) & (off_front > 0.75) & (off_front <= 2.0),
         "lee": (np.abs(y) <= 0.35) & (x >= 0.55) & (x <= 1.5),
     }
 
@@ -230,10 +235,16 @@ def main() -> None:
     )
     parser.add_argument("--near-distance", type=float, default=1.0, help="wind.nearDistance")
     parser.add_argument(
+        "--turbulence-model",
+        default=None,
+        choices=["kEpsilon", "realizableKE", "RNGkEpsilon"],
+        help="wind.turbulenceModel (default: the scene's)",
+    )
+    parser.add_argument(
         "--remesh-tolerance",
         type=float,
         default=None,
-        help="wind.remeshTolerance (default 2 cells; 0 re-solves the wind every stage)",
+        help="wind.remeshTolerance (default 0: the wind is re-solved every stage)",
     )
     parser.add_argument("--seed", type=int, default=None, help="seed (default: the scene's)")
     parser.add_argument("--only", choices=("off", "on"), default=None, help="one run only")
@@ -265,6 +276,8 @@ def main() -> None:
         base.update({"wind.nearDistance": args.near_distance})
     if args.seed is not None:
         base["seed"] = args.seed
+    if args.turbulence_model is not None:
+        base["wind.turbulenceModel"] = args.turbulence_model
     if args.remesh_tolerance is not None:
         base["wind.remeshTolerance"] = args.remesh_tolerance
     if args.deposition is not None:
@@ -391,7 +404,7 @@ def print_table(results: dict[str, Any]) -> None:
         "region          off ratio   on ratio   on-off [mm]   u* mean / max   > u*t"
         "   Naaim mm/stage mean / max"
     )
-    for name in ("upwindCorners", "sides", "flanks", "front", "upwind", "lee"):
+    for name in ("upwindCorners", "sides", "flanks", "front", "nearUpwind", "windwardDrift", "lee"):
         off, on = results["off"]["depth"][name], results["on"]["depth"][name]
         f = results["on"]["friction"].get(name, {})
         dm = 1000 * results["onMinusOff"][name]["meanDepth"]

@@ -248,6 +248,9 @@ def main() -> None:
         default=None,
         help="snowfall.erosion.deposition (writes roof_step_<law>.json/png)",
     )
+    parser.add_argument(
+        "--seed", type=int, default=None, help="seed (default: the scene's; writes *_seedN)"
+    )
     args = parser.parse_args()
     if args.quick:
         print("bench_roof_step.py: skipped with --quick (about 45 min on 2 loaded cores)")
@@ -260,6 +263,9 @@ def main() -> None:
     if args.deposition is not None:
         base["snowfall.erosion.deposition"] = args.deposition
         name += f"_{args.deposition}"
+    if args.seed is not None:
+        base["seed"] = args.seed
+        name += f"_seed{args.seed}"
     work = args.work or Path(tempfile.mkdtemp(prefix="bench_roof_step_"))
     work.mkdir(parents=True, exist_ok=True)
     from coupler.config import load_properties
