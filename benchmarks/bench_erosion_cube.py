@@ -27,7 +27,7 @@ docs/erosion_cube_on.png and docs/erosion_cube_centreline.png. Usage (from the c
 
     python benchmarks/bench_erosion_cube.py [--work DIR] [--analyse-only]
         [--near-cell-size 0.0625 [--near-distance 1]] [--seed N] [--only off] [--tag NAME]
-        [--deposition threshold|tominaga] [--remesh-tolerance 2]
+        [--deposition threshold|tominaga] [--remesh-tolerance 2] [--u-star-threshold 0.18]
         [--turbulence-model kEpsilon|realizableKE|RNGkEpsilon]
 
 ``--near-cell-size`` sets ``wind.nearCellSize`` (default 0.0625 m: finer cells, bare ground
@@ -235,6 +235,12 @@ def main() -> None:
     )
     parser.add_argument("--near-distance", type=float, default=1.0, help="wind.nearDistance")
     parser.add_argument(
+        "--u-star-threshold",
+        type=float,
+        default=None,
+        help="snowfall.erosion.uStarThreshold [m/s] (default: the scene's 0.15)",
+    )
+    parser.add_argument(
         "--turbulence-model",
         default=None,
         choices=["kEpsilon", "realizableKE", "RNGkEpsilon"],
@@ -276,6 +282,8 @@ def main() -> None:
         base.update({"wind.nearDistance": args.near_distance})
     if args.seed is not None:
         base["seed"] = args.seed
+    if args.u_star_threshold is not None:
+        base["snowfall.erosion.uStarThreshold"] = args.u_star_threshold
     if args.turbulence_model is not None:
         base["wind.turbulenceModel"] = args.turbulence_model
     if args.remesh_tolerance is not None:
@@ -297,7 +305,7 @@ def main() -> None:
         "scene": "cube",
         "overrides": base,
         "erosion": {
-            "uStarThreshold": erosion.u_star_threshold,
+            "uStarThreshold": base.get("snowfall.erosion.uStarThreshold", erosion.u_star_threshold),
             "A": erosion.a,
             "bedDensity": erosion.bed_density,
         },
@@ -418,7 +426,8 @@ def print_table(results: dict[str, Any]) -> None:
     noise = results["onMinusOff"]
     print(f"on − off noise: std {1000 * noise['tileNoiseStd']:.2f} mm over {noise['tiles']} tiles")
     f = results["on"]["friction"]["upstream"]
-    print(f"upstream u* {f['meanUStar']:.3f} (max {f['maxUStar']:.3f}), u*t {0.15}")
+    threshold = results["erosion"]["uStarThreshold"]
+    print(f"upstream u* {f['meanUStar']:.3f} (max {f['maxUStar']:.3f}), u*t {threshold}")
     for label in ("off", "on"):
         d = results[label]["depth"]
         print(f"{label}: upstream depth {d['upstreamDepth']:.4f} m (std {d['upstreamStd']:.4f})")

@@ -10,18 +10,21 @@ the ground upwind, both roofs and the ground behind them receive snow.
 Measured on the last stage's depth raster, averaged across the wind over |y| < 4 m (the
 buildings are 12 m wide), in 0.5 m bins along the wind:
 
-- ``groundDepth`` h_g: the undisturbed ground depth upwind (x in [-15, -8]);
+- ``groundDepth`` h_g: the ground depth upwind (x in [-15, -8]), for information;
 - ``balanced`` h_b: the lower roof's depth far from the step (the last 3 m before its end);
 - ``peak``: the highest bin within 2h = 6 m of the step; ``surcharge`` = peak − h_b, the drift
   height as both codes define it (above the balanced roof snow).
 
-Code values from the same snowfall, with the ground snow load p_g = s_k = ρ_bed·g·h_g:
+Code values from the same snowfall, with the ground snow load p_g = s_k = ρ_bed·g·h_s from
+the snowfall depth h_s (0.3 m), the snow on open ground without wind: the ground upwind is
+no such reference, as u* > u*t there (0.24–0.28 m/s) scours it bare up to the windward drift
+of the building:
 
 - ASCE 7-16 eq. 7.7-1: h_d = 0.43·l_u^(1/3)·(p_g + 10)^(1/4) − 1.5 [ft; l_u in ft (≥ 25 ft),
   p_g in psf], h_d ≤ the clear height above the balanced snow;
 - EN 1991-1-3 §5.3.6 (eq. 5.8): μ_w = (b1 + b2)/(2h) ≤ γh/s_k (γ = 2 kN/m³), 0.8 ≤ μ_w ≤ 4;
   μ_s = 0 (flat upper roof); μ_2 = μ_s + μ_w at the step, μ_1 = 0.8 beyond l_s = 2h
-  (5 ≤ l_s ≤ 15 m). As depths in the bed density: peak = μ_2·h_g, surcharge = (μ_2 − μ_1)·h_g.
+  (5 ≤ l_s ≤ 15 m). As depths in the bed density: peak = μ_2·h_s, surcharge = (μ_2 − μ_1)·h_s.
 
 Writes benchmarks/results/roof_step.json and roof_step.png. Usage (from the checkout root)::
 
@@ -161,8 +164,8 @@ def profile(case: Path, upper_length: float) -> dict[str, Any]:
 
 
 def compare(upper_length: float, measured: dict[str, Any], bed_density: float) -> dict[str, Any]:
-    h_g = measured["groundDepth"]
-    p_g = bed_density * G * h_g  # Pa
+    h_s = BASE["snowfall.depth"]  # the codes' ground snow: what fell, before the wind moved it
+    p_g = bed_density * G * h_s  # Pa
     h_d = asce_hd(upper_length, p_g)
     h_c = STEP_H - measured["balanced"]
     en = en_mu(upper_length, p_g / 1000.0)
@@ -177,11 +180,11 @@ def compare(upper_length: float, measured: dict[str, Any], bed_density: float) -
         },
         "en": {
             **en,
-            "peak": en["mu2"] * h_g,
-            "surcharge": (en["mu2"] - en["mu1"]) * h_g,
-            "ratioPeak": measured["peak"] / (en["mu2"] * h_g),
-            "ratioSurcharge": measured["surcharge"] / ((en["mu2"] - en["mu1"]) * h_g),
-            "simMu2": measured["peak"] / h_g,
+            "peak": en["mu2"] * h_s,
+            "surcharge": (en["mu2"] - en["mu1"]) * h_s,
+            "ratioPeak": measured["peak"] / (en["mu2"] * h_s),
+            "ratioSurcharge": measured["surcharge"] / ((en["mu2"] - en["mu1"]) * h_s),
+            "simMu2": measured["peak"] / h_s,
         },
     }
 
@@ -203,15 +206,15 @@ def plot(results: dict[str, Any], out: Path) -> None:
         hd, w = c["asce"]["hd"], c["asce"]["width"]
         ax.plot([0, w, LOWER_LENGTH], [hb + hd, hb, hb], "C0--", label="ASCE 7-16 (on h_b)")
         en = c["en"]
-        hg = m["groundDepth"]
+        hg = BASE["snowfall.depth"]
         ls = en["ls"]
         ax.plot(
             [0, ls, LOWER_LENGTH],
             [en["mu2"] * hg, en["mu1"] * hg, en["mu1"] * hg],
             "C3-.",
-            label="EN 1991-1-3 (μ·h_g)",
+            label="EN 1991-1-3 (μ·h_s)",
         )
-        ax.axhline(hg, color="0.6", lw=0.8, label="ground h_g")
+        ax.axhline(hg, color="0.6", lw=0.8, label="snowfall h_s")
         ax.set_title(f"l_u = {r['upperLength']:g} m")
         ax.set_xlabel("distance from the step on the lower roof [m]")
         ax.grid(alpha=0.3)
@@ -306,7 +309,7 @@ def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{name}.json").write_text(json.dumps(results, indent=1))
     plot(results, RESULTS / f"{name}.png")
-    print("l_u [m]  h_g    h_b    peak   surcharge  ASCE h_d  ratio  EN μ2·h_g  ratio  sim μ2")
+    print("l_u [m]  h_g    h_b    peak   surcharge  ASCE h_d  ratio  EN μ2·h_s  ratio  sim μ2")
     for r in rows:
         m, c = r["measured"], r["codes"]
         print(

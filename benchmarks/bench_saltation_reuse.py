@@ -20,15 +20,12 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from core_meshes import box  # noqa: E402
+from saltation_slab import WIND, slab_scene, slab_stage  # noqa: E402
 
-import snow_core as sc  # noqa: E402
 from benchmarks.common import write_results  # noqa: E402
 
 
@@ -38,25 +35,12 @@ def main() -> None:
     parser.add_argument("--stages", type=int, default=4)
     args = parser.parse_args()
     stages = 2 if args.quick else args.stages
-    wind = sc.Wind(speed=3.0, direction=(1, 0, 0), roughness=2e-4, reference_height=1.0)
-    scene = sc.Scene(voxel_size=0.02, half_width=3)
-    scene.add_object("ground", *box((-2.0, -1.0, -0.3), (2.0, 1.0, 0.0)), 0.8)
-    x, y = np.meshgrid(
-        (np.arange(32) + 0.5) * 0.125 - 2.0, (np.arange(16) + 0.5) * 0.125 - 1.0, indexing="ij"
-    )
-    faces = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, 0.006)])
+    scene = slab_scene()
     rows = []
     for stage in range(stages):
-        p = sc.StageParams()
-        p.temperature, p.stage, p.volume = -5.0, stage, 0.03 * 3.0 * 1.6
-        p.source_origin, p.source_u, p.source_v = (-3.5, -0.8, 0.5), (3.0, 0, 0), (0, 1.6, 0)
-        p.package_radius, p.min_slide_radius = 0.05, 0.025
-        p.scour_points = [tuple(q) for q in faces]
-        p.scour_sizes = [0.125] * len(faces)
-        p.scour_u_star = [0.143] * len(faces)
-        p.scour_threshold, p.scour_law = 0.15, "tominaga"
+        p = slab_stage(stage)
         start = time.perf_counter()
-        s = scene.run_stage(wind, p)
+        s = scene.run_stage(WIND, p)
         row = {k: s[k] / s["emitted"] for k in ("deposited", "left", "packed", "discarded")}
         row.update(stage=stage, hops=s["hops"], seconds=time.perf_counter() - start)
         rows.append(row)

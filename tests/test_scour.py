@@ -4,6 +4,8 @@ instead of settling. Flat slab in a uniform log-law wind along +x, 3 cm of snow.
 import numpy as np
 import pytest
 from core_meshes import box
+from saltation_slab import WIND as WIND_3MS
+from saltation_slab import slab_scene, slab_stage
 
 import snow_core as sc
 
@@ -170,24 +172,10 @@ def test_saltation_settles_on_lumpy_snow_as_on_bare_ground():
     # creeps downwind a few decimetres. Stage 1 lands on stage 0's lumpy snow with the same u*,
     # so about as much should settle on the slab. Measured 0.937 then 0.882 (ratio 0.94); when
     # a saltation settling where the snow could not rest saltated on, 0.61 (ratio 0.65).
-    scene = sc.Scene(voxel_size=0.02, half_width=3)
-    scene.add_object("ground", *box((-2.0, -1.0, -0.3), (2.0, 1.0, 0.0)), 0.8)
-    x, y = np.meshgrid(
-        (np.arange(32) + 0.5) * 0.125 - 2.0, (np.arange(16) + 0.5) * 0.125 - 1.0, indexing="ij"
-    )
-    points = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, 0.006)])
-    wind = sc.Wind(speed=3.0, direction=(1, 0, 0), roughness=2e-4, reference_height=1.0)
+    scene = slab_scene()
     shares = []
     for stage in range(2):
-        p = sc.StageParams()
-        p.temperature, p.stage, p.volume = -5.0, stage, 0.03 * 3.0 * 1.6
-        p.source_origin, p.source_u, p.source_v = (-3.5, -0.8, 0.5), (3.0, 0, 0), (0, 1.6, 0)
-        p.package_radius, p.min_slide_radius = 0.05, 0.025
-        p.scour_points = [tuple(q) for q in points]
-        p.scour_sizes = [0.125] * len(points)
-        p.scour_u_star = [0.143] * len(points)
-        p.scour_threshold, p.scour_law = 0.15, "tominaga"
-        stats = scene.run_stage(wind, p)
+        stats = scene.run_stage(WIND_3MS, slab_stage(stage))
         assert closes(stats) < 1e-3
         assert stats["packed"] < 0.05 * stats["emitted"]  # measured 0.0 / 1.0 %
         shares.append(stats["deposited"] / stats["emitted"])
