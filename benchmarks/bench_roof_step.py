@@ -254,6 +254,9 @@ def main() -> None:
     parser.add_argument(
         "--seed", type=int, default=None, help="seed (default: the scene's; writes *_seedN)"
     )
+    parser.add_argument(
+        "--stages", type=int, default=None, help="snowfall.stages (default 3; writes *_stagesN)"
+    )
     args = parser.parse_args()
     if args.quick:
         print("bench_roof_step.py: skipped with --quick (about 45 min on 2 loaded cores)")
@@ -269,6 +272,9 @@ def main() -> None:
     if args.seed is not None:
         base["seed"] = args.seed
         name += f"_seed{args.seed}"
+    if args.stages is not None:
+        base["snowfall.stages"] = args.stages
+        name += f"_stages{args.stages}"
     work = args.work or Path(tempfile.mkdtemp(prefix="bench_roof_step_"))
     work.mkdir(parents=True, exist_ok=True)
     from coupler.config import load_properties
