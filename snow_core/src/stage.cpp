@@ -88,6 +88,7 @@ class StageRunner {
                    bool stopped = false);
   void flush();
   void avalanche();
+  void poolCrumb(double volume, const Vec3d& at, const Vec3d& n, double x1, int generation);
   void pack(double volume, const Vec3d& at);
   bool inDomain(const Vec3d& x) const {
     for (int a = 0; a < 3; ++a)
@@ -334,7 +335,7 @@ void StageRunner::advance(Package& pk, UnionField& field, Event& ev) const {
     if (trace_) ev.path.push_back(f.x);
     if (trapped(pk, ev)) return;
     if (n.dot(down_) > 0.0) {  // the surface faces down: release (DESIGN.md)
-      pk.sliding = pk.saltating = false;
+      pk.sliding = pk.saltating = pk.settled = false;
       ev.released = true;
       continue;
     }
@@ -523,13 +524,7 @@ void StageRunner::flush() {
     const double v = rest[i] * scale;
     const Deposit& d = buffer_[i];
     if (v < 0.05 * vMin_) {  // discretisation crumbs: pool them
-      smallPool_ += v;
-      smallAt_ = d.impact;
-      smallN_ = d.normal;
-      if (smallPool_ >= 0.25 * vMin_) {
-        spawnSlides(smallPool_, smallAt_, smallN_, d.radius, d.generation + 1);
-        smallPool_ = 0.0;
-      }
+      poolCrumb(v, d.impact, d.normal, d.radius, d.generation + 1);
       continue;
     }
     spawnSlides(v, d.impact, d.normal, d.radius, d.generation + 1, pk_[d.package].stopped);
@@ -567,17 +562,22 @@ void StageRunner::avalanche() {
     // Less than a minimum slide package: pooled with the rests' crumbs, which go out as one
     // package once they make a quarter of one (a package per crumb would carry a shape the grid
     // cannot hold, re-emitted generation after generation until it is packed).
-    if (r.volume < vMin_) {
-      smallPool_ += r.volume;
-      smallAt_ = r.at;
-      smallN_ = r.normal;
-      if (smallPool_ >= 0.25 * vMin_) {
-        spawnSlides(smallPool_, smallAt_, smallN_, x1, 1);
-        smallPool_ = 0.0;
-      }
-      continue;
-    }
-    spawnSlides(r.volume, r.at, r.normal, x1, 1);
+    if (r.volume < vMin_)
+      poolCrumb(r.volume, r.at, r.normal, x1, 1);
+    else
+      spawnSlides(r.volume, r.at, r.normal, x1, 1);
+  }
+}
+
+void StageRunner::poolCrumb(double volume, const Vec3d& at, const Vec3d& n, double x1,
+                            int generation) {
+  // Crumbs go out as one slide package once they make a quarter of a minimum one.
+  smallPool_ += volume;
+  smallAt_ = at;
+  smallN_ = n;
+  if (smallPool_ >= 0.25 * vMin_) {
+    spawnSlides(smallPool_, smallAt_, smallN_, x1, generation);
+    smallPool_ = 0.0;
   }
 }
 
