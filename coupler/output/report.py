@@ -2,7 +2,8 @@
 
 Writes ``CASE/report/``: ``report.md`` (a table per step), ``report.csv`` (the same rows) and
 ``step_N.png`` (a cross-section of the snow and the load along it). The simulation is the last
-complete stage's ``surface.vtp`` with its load point data (:mod:`coupler.output.loads`).
+complete stage's ``surface.vtp`` with its load point data (:mod:`coupler.output.loads`) and
+the steps' profiles (:mod:`coupler.output.load_table`).
 
 Usage::
 
@@ -25,16 +26,9 @@ from coupler.config import load_properties
 from coupler.errors import RunError
 from coupler.output.codes import AsceStep, EnStep, asce7_16_step, en1991_step
 from coupler.output.files import read_stats
-from coupler.output.loads import (
-    STEP_GAP,
-    LoadModel,
-    Profile,
-    Step,
-    csv_text,
-    load_model,
-    step_profile,
-    undisturbed_ground,
-)
+from coupler.output.load_table import Profile, csv_text, step_profile, undisturbed_ground
+from coupler.output.loads import LoadModel, load_model
+from coupler.output.roofs import STEP_GAP, Step
 
 log = logging.getLogger("snowdrift")
 

@@ -28,7 +28,8 @@ import pyvista as pv
 import snow_core
 from coupler.case.layout import atomic_path
 from coupler.output.files import column_depth_at, depth_image, surface_mesh, write_mesh
-from coupler.output.loads import LOADS_FILE, LoadModel, add_loads, loads_table, write_loads_csv
+from coupler.output.load_table import LOADS_FILE, loads_table, write_loads_csv
+from coupler.output.loads import LoadModel, add_loads
 from coupler.wind.sample import SampledWind, write_wind_vti
 
 

@@ -19,14 +19,9 @@ from coupler.cli import main
 from coupler.config import load_properties
 from coupler.loop.stages import run_case
 from coupler.output.codes import asce7_16_step, en1991_step
-from coupler.output.loads import (
-    Roof,
-    find_steps,
-    load_model,
-    object_areas,
-    point_areas,
-    read_loads_csv,
-)
+from coupler.output.load_table import object_areas, read_loads_csv
+from coupler.output.loads import load_model, point_areas
+from coupler.output.roofs import Roof, find_steps
 from tests.helpers.cases import make_case
 
 # Coarse and windless: 1 stage, ~1000 packages of 0.3 m on 0.2 m voxels.
