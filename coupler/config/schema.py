@@ -110,7 +110,19 @@ class Wind:
     direction: Vector = key("direction", (1.0, 0.0, 0.0), VectorOf3(nonzero=True), "", "z is up")
     reference_height: float = key("referenceHeight", 10.0, POSITIVE, "m", "Zref")
     roughness: float = key(
-        "roughness", 0.01, Real(0.0, 10.0, lo_open=True), "m", "aerodynamic roughness z0"
+        "roughness",
+        0.01,
+        Real(0.0, 10.0, lo_open=True),
+        "m",
+        "aerodynamic roughness z0 of the terrain: the inlet profile and the ground's wall faces",
+    )
+    snow_roughness: float = key(
+        "snowRoughness",
+        0.0005,
+        Real(0.0, 10.0, lo_open=True),
+        "m",
+        "z0 of the wall faces on the objects above the ground (roofs, walls, the snow on them); "
+        "snow is 0.1-1 mm",
     )
     cell_size: float = key("cellSize", 0.5, POSITIVE, "m", "background (blockMesh) cell")
     surface_level: tuple[int, int] = key(

@@ -193,7 +193,7 @@ def _frame_winds(
 ) -> tuple[dict[str, Any], Iterator[snow_core.Wind], Any]:
     """The wind of every frame (still, frozen or transient), what it is for flakes.json, and
     the TransientWind that makes it (None unless transient)."""
-    from coupler.loop.core import build_scene, core_wind
+    from coupler.loop.core import build_scene, core_wind, raised_objects
     from coupler.wind.sample import read_wind_vti
 
     vdb = stage_dir(case_dir, stage) / "snow.vdb"
@@ -231,6 +231,7 @@ def _frame_winds(
         surface.parent.mkdir(parents=True, exist_ok=True)
         write_mesh(surface_mesh(points, triangles), surface)
         transient = TransientWind(case_dir, props.wind, np=np_ranks)
+        transient.case.objects = raised_objects(case_dir, props)  # as the stages' winds
         info = transient.prepare(surface, tuple(lo), tuple(hi), frames, fps, spinup)
         timing["cfdSetup"] = time.perf_counter() - t1
         origin, spacing, shape = _sample_grid(

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyvista as pv
 from tqdm import tqdm
 
 import snow_core
@@ -22,6 +23,7 @@ from coupler.case.layout import PROPERTIES_FILE, TRI_SURFACE_DIR
 from coupler.case.surfaces import load_closed_surface
 from coupler.config import SnowProperties, Wind
 from coupler.errors import RunError
+from coupler.output.files import surface_mesh
 from coupler.wind.sample import SampledWind
 
 
@@ -75,20 +77,29 @@ def build_scene(case_dir: Path, props: SnowProperties) -> snow_core.Scene:
     return scene
 
 
+def raised_objects(
+    case_dir: Path, props: SnowProperties, ground_level: float = 0.0
+) -> list[pv.PolyData]:
+    """The objects rising above the ground's top ``ground_level`` (every one but the ground):
+    what ``wind.nearCellSize`` wraps and where the wall faces get ``wind.snowRoughness``."""
+    raised = []
+    for obj in props.objects.values():
+        points, triangles = load_closed_surface(Path(case_dir) / TRI_SURFACE_DIR / obj.surface)
+        if np.asarray(points)[:, 2].max() > ground_level + 1e-3:
+            raised.append(surface_mesh(points, triangles))
+    return raised
+
+
 def objects_box(
     case_dir: Path, props: SnowProperties, ground_level: float = 0.0
 ) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
     """Bounds of the objects rising above the ground (what ``wind.nearCellSize`` wraps);
     None when nothing does (bare ground)."""
-    lows, highs = [], []
-    for obj in props.objects.values():
-        points, _ = load_closed_surface(Path(case_dir) / TRI_SURFACE_DIR / obj.surface)
-        points = np.asarray(points, dtype=float)
-        if points[:, 2].max() > ground_level + 1e-3:  # the ground's top is z = ground_level
-            lows.append(points.min(axis=0))
-            highs.append(points.max(axis=0))
-    if not lows:
+    raised = raised_objects(case_dir, props, ground_level)
+    if not raised:
         return None
+    lows = [np.asarray(o.bounds[0::2]) for o in raised]
+    highs = [np.asarray(o.bounds[1::2]) for o in raised]
     return tuple(np.min(lows, axis=0).tolist()), tuple(np.max(highs, axis=0).tolist())
 
 

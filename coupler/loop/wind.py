@@ -21,7 +21,7 @@ import numpy as np
 import snow_core
 from coupler.case import layout
 from coupler.config import SnowProperties, Wind
-from coupler.loop.core import Box, build_scene, objects_box
+from coupler.loop.core import Box, build_scene, objects_box, raised_objects
 from coupler.loop.record import StageRecord
 from coupler.loop.reuse import Decision, decide
 from coupler.output.files import surface_mesh, write_mesh
@@ -58,6 +58,7 @@ class StageWind:
             # A windSchedule may change the wind between stages: the box and inlet are made
             # for the first windy stage here and re-made for each new wind (for_stage).
             self.case = WindCase(self.case_dir, enabled[0], np=np_ranks)
+            self.case.objects = raised_objects(self.case_dir, props)  # wind.snowRoughness
             # Convention of every scene: the ground's top face is z = 0.
             near = objects_box(self.case_dir, props) if enabled[0].near_level else None
             lo, hi = tuple(scene_box.lo), tuple(scene_box.hi)

@@ -21,8 +21,6 @@ from typing import Protocol
 import numpy as np
 from foamlib import FoamFieldFile, FoamFile
 
-from coupler.wind.foam_run import run_app
-
 KAPPA = 0.41  # as in 0.orig/include/ABLConditions and the wall functions
 CMU = 0.09
 
@@ -77,15 +75,11 @@ def write_abl(include: Path, wind: ProfileLike, ground_z: float) -> None:
         init["turbulentEpsilon"] = float(u_star**3 / (KAPPA * (wind.reference_height + z0)))
 
 
-def initialise_log_law(work: Path, wind: ProfileLike, ground_z: float) -> None:
-    """Start from the inlet profile everywhere (U and ε of ``work/0``), not a uniform field."""
-    run_app(work, "postProcess", ["-func", "writeCellCentres", "-time", "0"])
+def initialise_log_law(work: Path, wind: ProfileLike, ground_z: float, centres: np.ndarray) -> None:
+    """Start from the inlet profile everywhere (U and ε of ``work/0``), not a uniform field;
+    ``centres`` are the mesh's cell centres (``writeCellCentres``)."""
     zero = work / "0"
-    centres = np.asarray(FoamFieldFile(zero / "C").internal_field, dtype=float)
-    height = centres[:, 2] - ground_z
-    for name in ("C", "Cx", "Cy", "Cz"):
-        (zero / name).unlink(missing_ok=True)
-    height = np.maximum(height, 0.0)
+    height = np.maximum(np.asarray(centres, dtype=float)[:, 2] - ground_z, 0.0)
     speed = log_law(wind, height)
     d = horizontal_direction(wind.direction)
     with FoamFieldFile(zero / "U") as u:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+import pyvista as pv
 
 from coupler.case import layout
 from coupler.wind.abl import horizontal_direction, write_abl
@@ -58,6 +59,9 @@ class BackgroundCase:
         # it independent of np; the solver still runs on np ranks.
         self.parallel_mesh = False
         self.ground_level = 0.0
+        # The solids rising above the ground: their faces get wind.snowRoughness
+        # (coupler.wind.roughness); none by default, so every wall has the terrain's z0.
+        self.objects: list[pv.PolyData] = []
         self.domain: Domain | None = None
         self._scene: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
         self._prepared_for: tuple[float, tuple[float, ...]] | None = None  # (speed, direction)

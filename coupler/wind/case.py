@@ -111,9 +111,19 @@ class WindCase(BackgroundCase):
         return check_mesh(work), location
 
     def initial_fields(self, work: Path, warm_time: str | None) -> None:
-        """``work/0``: the case root's ``warm_time`` mapped on, or the log law (None)."""
+        """``work/0``: the case root's ``warm_time`` mapped on, or the log law (None); the
+        faces of :attr:`objects` get ``wind.snowRoughness`` (:mod:`coupler.wind.roughness`)."""
         assert self.domain is not None
-        initial_fields(work, self.case_dir, warm_time, self.wind, self.domain.domain_min[2])
+        initial_fields(
+            work,
+            self.case_dir,
+            warm_time,
+            self.wind,
+            self.domain.domain_min[2],
+            objects=self.objects,
+            tolerance=0.5 * self.surface_cell_size,
+            ground_level=self.ground_level,
+        )
 
     def solve(self, surface_stl: Path, stage: int, warm_start: bool = True) -> SolveInfo:
         """Mesh ``surface_stl`` with snappyHexMesh and solve the wind of stage ``stage``.

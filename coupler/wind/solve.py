@@ -13,14 +13,17 @@ import shutil
 from pathlib import Path
 from typing import Protocol
 
-from foamlib import FoamFile
+import numpy as np
+import pyvista as pv
+from foamlib import FoamFieldFile, FoamFile
 
 from coupler.case.layout import latest_time
 from coupler.wind.abl import ProfileLike, initialise_log_law
 from coupler.wind.foam_run import DivergenceWatch, FoamError, SolverSummary, run_app, solver_summary
+from coupler.wind.roughness import SNOW_PATCH, RoughWind, face_roughness, write_wall_roughness
 
 
-class SolverWind(ProfileLike, Protocol):
+class SolverWind(ProfileLike, RoughWind, Protocol):
     """What the solve reads from ``coupler.config.Wind``."""
 
     solver: str
@@ -75,11 +78,33 @@ def edit_decomposition(work: Path, n: list[int]) -> None:
 
 
 def initial_fields(
-    work: Path, case_dir: Path, warm_time: str | None, wind: ProfileLike, ground_z: float
+    work: Path,
+    case_dir: Path,
+    warm_time: str | None,
+    wind: SolverWind,
+    ground_z: float,
+    objects: list[pv.PolyData] | None = None,
+    tolerance: float = 0.0,
+    ground_level: float = 0.0,
 ) -> None:
     """``work/0`` from ``0.orig``: the case root's ``warm_time`` mapped on (mapFields), or
-    the inlet's log-law profile when there is none."""
+    the inlet's log-law profile when there is none.
+
+    Before that, the ``snow`` patch's rough-wall z0 is set per face
+    (:mod:`coupler.wind.roughness`): ``wind.snowRoughness`` on ``objects`` (the solids rising
+    above the ground's top ``ground_level``, seen within ``tolerance`` [m]), ``wind.roughness``
+    elsewhere."""
     shutil.copytree(work / "0.orig", work / "0")
+    zero = work / "0"
+    run_app(work, "postProcess", ["-func", "writeCellCentres", "-time", "0"])
+    centres = FoamFieldFile(zero / "C")
+    if SNOW_PATCH in centres.boundary_field:
+        faces = np.asarray(centres.boundary_field[SNOW_PATCH].value, dtype=float).reshape(-1, 3)
+        z0 = face_roughness(faces, wind, objects or [], tolerance, ground_level)
+        write_wall_roughness(zero / "nut", SNOW_PATCH, z0)
+    cells = np.asarray(centres.internal_field, dtype=float)
+    for name in ("C", "Cx", "Cy", "Cz"):
+        (zero / name).unlink(missing_ok=True)
     if warm_time is not None:
         run_app(
             work,
@@ -87,7 +112,7 @@ def initial_fields(
             [str(Path(case_dir).resolve()), "-sourceTime", warm_time, "-consistent"],
         )
     else:
-        initialise_log_law(work, wind, ground_z)
+        initialise_log_law(work, wind, ground_z, cells)
 
 
 def run_solver(work: Path, wind: SolverWind, np: int = 1) -> tuple[SolverSummary, str]:
