@@ -192,6 +192,14 @@ class Snowfall:
     )
     duration: float = key("duration", 24.0, POSITIVE, "h", "physical time the snowfall covers")
     stages: int = key("stages", 5, Integer(1), "", "snow stages (a wind solve each at most)")
+    max_stage_change: float = key(
+        "maxStageChange",
+        0.0,
+        Real(0.0),
+        "surface cells",
+        "split a stage into pieces (each may re-solve the wind) so that none moves the snow "
+        "surface by more than this × the CFD surface cell; 0: never split",
+    )
     source: Source = section("source", Source, "spawn rectangle")
     erosion: Erosion = section("erosion", Erosion, "wind erosion of the snow")
     wind_schedule: tuple[WindStage, ...] = field(

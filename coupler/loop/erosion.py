@@ -28,14 +28,16 @@ def erode(
     faces: WallFaces,
     params: snow_core.StageParams,
     moved: float = 0.0,
+    fraction: float = 1.0,
 ) -> ErosionRecord:
     """Erode ``scene``'s snow under ``faces`` and set ``params``' scour and entrainment.
 
     ``moved`` is how far the snow surface moved since the wind was solved: a reused wind's
     faces lie up to that far from the snow, so each face reaches that much further.
+    ``fraction`` is the share of the stage's time this erodes for (a piece of a split stage).
     """
     erosion = props.snowfall.erosion
-    seconds = props.snowfall.duration * HOURS / props.snowfall.stages
+    seconds = fraction * props.snowfall.duration * HOURS / props.snowfall.stages
     depth = eroded_depth(faces.u_star, erosion, props.air_density, seconds)
     record = ErosionRecord(
         faces=int(len(depth)),

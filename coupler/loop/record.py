@@ -52,6 +52,17 @@ class ErosionRecord:
 
 
 @dataclass
+class PieceRecord:
+    """One piece of a stage split by ``snowfall.maxStageChange`` (:mod:`coupler.loop.pieces`)."""
+
+    fraction: float  # share of the stage's snow (and erosion time)
+    surfaceChange: float  # [m] largest change of the column depth over the piece
+    emitted: float  # [m³]
+    remeshed: bool  # the CFD meshed and solved the piece's surface
+    windReason: str
+
+
+@dataclass
 class StageRecord:
     """One complete stage, as listed in ``stats.json``."""
 
@@ -72,11 +83,14 @@ class StageRecord:
     voxels: int
     seconds: dict[str, float]
     erosion: ErosionRecord | None = None
+    pieces: list[PieceRecord] = field(default_factory=list)  # with snowfall.maxStageChange > 0
 
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
         if self.erosion is None:
             del out["erosion"]
+        if not self.pieces:
+            del out["pieces"]
         return out
 
     @classmethod
@@ -85,6 +99,7 @@ class StageRecord:
         values["volume"] = Volumes(**data["volume"])
         if "erosion" in data:
             values["erosion"] = ErosionRecord(**data["erosion"])
+        values["pieces"] = [PieceRecord(**piece) for piece in data.get("pieces", [])]
         return cls(**values)
 
 

@@ -36,14 +36,16 @@ from coupler.loop.core import (
     stage_params,
 )
 from coupler.loop.erosion import erode
-from coupler.loop.record import RunStats, StageRecord, Volumes
+from coupler.loop.pieces import PiecePlanner, piece_stream, surface_change
+from coupler.loop.record import ErosionRecord, PieceRecord, RunStats, StageRecord, Volumes
 from coupler.loop.resume import completed_stages, discard_incomplete, file_sha1, inputs_fingerprint
 from coupler.loop.reuse import Decision
 from coupler.loop.wind import StageWind
 from coupler.output import loads as snow_loads
 from coupler.output.files import STATS_FILE, write_json, write_series
-from coupler.output.stage import write_stage
+from coupler.output.stage import depth_raster, write_stage
 from coupler.wind.friction import read_friction
+from coupler.wind.sample import SampledWind
 
 log = logging.getLogger("snowdrift")
 
@@ -94,6 +96,7 @@ class StageLoop:
         reach = self.scene_box.union(source)
         self.domain = Box(reach.lo.copy(), reach.hi + np.array([0.0, 0.0, 5.0]))
         self.wind = StageWind(self.case_dir, self.props, self.scene_box, self.domain, np_ranks)
+        self.planner = PiecePlanner.from_props(self.props)
 
     def start_stage(self, resume: bool) -> int:
         """The first stage to run; on resume, reloads the last complete stage's snow and wind."""
@@ -106,25 +109,77 @@ class StageLoop:
         last = stats.stages[-1]
         self.scene.load(str(layout.stage_dir(self.case_dir, last.stage) / "snow.vdb"))
         self.wind.restore(last)
+        if last.pieces:  # the planner goes on from the last piece's measured change
+            self.planner.measured(last.pieces[-1].surfaceChange, last.pieces[-1].fraction)
         log.info("resuming after stage %d of %d", last.stage, self.props.snowfall.stages)
         return done
 
     def run_stage(self, stage: int, bar: tqdm | None) -> StageRecord:
+        """Run the stage in one piece, or in several (``snowfall.maxStageChange``,
+        :mod:`coupler.loop.pieces`), then write its folder and its ``stats.json`` entry."""
         timer = StageTimer()
+        before = self.scene.snow_volume()
+        left, pieces, runs = 1.0, [], []
+        while left > 1e-12:
+            fraction = self.planner.next_fraction(left)
+            if self.planner.pieces_left(left) == 1:
+                fraction = left  # the last piece takes the rounding too
+            run = self.run_piece(stage, len(runs), fraction, timer, bar)
+            runs.append(run)
+            left -= fraction
+            if self.planner.enabled:
+                pieces.append(run.piece_record(fraction))
+        if bar is not None:
+            bar.set_postfix_str(f"stage {stage}: write outputs")
+        last = runs[-1]
+        with timer.phase("write"):
+            folder = layout.stage_dir(self.case_dir, stage)
+            box, voxel = self.scene_box, self.props.level_set.voxel_size
+            write_stage(
+                folder, self.scene, box.lo, box.hi, voxel, last.sampled, self.trace, self.loads
+            )
+        first = runs[0].decision
+        decision = Decision(
+            any(r.decision.solve for r in runs), first.warm_start, first.reason, first.moved
+        )
+        record = StageRecord(
+            stage=stage,
+            volume=volumes([r.core for r in runs], self.scene.snow_volume() - before),
+            **core_counts([r.core for r in runs]),
+            **wind_fields(self.props.wind_for_stage(stage), decision),
+            windStage=self.wind.wind_stage(stage),
+            snowSha1=file_sha1(folder / "snow.vdb"),
+            cells=self.wind.cells(last.decision),
+            seconds={k: round(v, 3) for k, v in timer.seconds.items()},
+            erosion=merge_erosion([r.erosion for r in runs]),
+            pieces=pieces,
+        )
+        self.stats.stages.append(record)
+        write_json(self.snow_dir / STATS_FILE, self.stats.to_json())
+        write_series(self.snow_dir, [s.stage for s in self.stats.stages])
+        return record
+
+    def run_piece(
+        self, stage: int, piece: int, fraction: float, timer: StageTimer, bar: tqdm | None
+    ) -> PieceRun:
+        """One piece of a stage (all of it unless split): its wind, erosion and snowfall."""
 
         def phase(name: str) -> None:
             if bar is not None:
-                bar.set_postfix_str(f"stage {stage}: {name}")
+                part = f" piece {piece}" if self.planner.enabled else ""
+                bar.set_postfix_str(f"stage {stage}{part}: {name}")
 
-        before = self.scene.snow_volume()
+        depth_before = self.depth() if self.planner.enabled else None
         points = None
         if self.wind.case is not None:  # only the CFD needs the union surface
             phase("mesh snow surface")
             with timer.phase("mesh"):
                 points = self.wind.write_cfd_surface(self.scene)
             phase(f"wind ({self.props.wind.solver})")
-        sampled, decision = self.wind.for_stage(stage, timer, points)
+        sampled, decision = self.wind.for_stage(stage, timer, points, piece)
         params = stage_params(self.props, stage, self.domain)
+        params.stage = piece_stream(stage, piece)
+        params.volume *= fraction
         erosion = None
         if self.props.snowfall.erosion.enabled and sampled is not None:
             phase("erosion")
@@ -132,35 +187,28 @@ class StageLoop:
                 assert self.wind.case is not None
                 faces = read_friction(self.case_dir, self.wind.case.time_name(stage))
                 offset = decision.faces_offset
-                erosion = erode(self.scene, self.props, faces, params, offset)
+                erosion = erode(self.scene, self.props, faces, params, offset, fraction)
         phase("snow packages")
         with timer.phase("core"):
             wind = core_wind(self.props.wind_for_stage(stage), sampled)
             core = run_core(self.scene, wind, params, stage, self.trace, bar)
-        phase("write outputs")
-        with timer.phase("write"):
-            folder = layout.stage_dir(self.case_dir, stage)
-            box, voxel = self.scene_box, self.props.level_set.voxel_size
-            write_stage(
-                folder, self.scene, box.lo, box.hi, voxel, sampled, self.trace, loads=self.loads
-            )
         if erosion is not None:
             erosion.hops = int(core["hops"])  # landings that did not settle: saltated on
-        record = StageRecord(
-            stage=stage,
-            volume=volumes(core, self.scene.snow_volume() - before),
-            **core_counts(core),
-            **wind_fields(self.props.wind_for_stage(stage), decision),
-            windStage=self.wind.wind_stage(stage),
-            snowSha1=file_sha1(folder / "snow.vdb"),
-            cells=self.wind.cells(decision),
-            seconds={k: round(v, 3) for k, v in timer.seconds.items()},
-            erosion=erosion,
-        )
-        self.stats.stages.append(record)
-        write_json(self.snow_dir / STATS_FILE, self.stats.to_json())
-        write_series(self.snow_dir, [s.stage for s in self.stats.stages])
-        return record
+        change = 0.0
+        if depth_before is not None:
+            depth, spacing = self.depth()
+            tile = round(self.props.wind.surface_cell_size / spacing)
+            change = surface_change(depth_before[0], depth, tile)
+            self.planner.measured(change, fraction)
+        return PieceRun(sampled, decision, core, erosion, change)
+
+    def depth(self) -> tuple[np.ndarray, float]:
+        """The snow's column depth (ny, nx) over the scene, as ``depth.vti``, and its
+        spacing [m]: what the piece planner measures."""
+        box = self.scene_box
+        raster = depth_raster(self.scene, box.lo, box.hi, self.props.level_set.voxel_size)
+        nx, ny = int(raster.dimensions[0]), int(raster.dimensions[1])
+        return np.asarray(raster.point_data["depth"]).reshape(ny, nx), float(raster.spacing[0])
 
     def run(
         self, resume: bool = False, on_stage: Callable[[StageRecord], None] | None = None
@@ -179,32 +227,73 @@ class StageLoop:
         return self.stats.to_json()
 
 
-def volumes(core: dict[str, Any], level_set: float) -> Volumes:
-    """The stage's volumes from the core's stats; ``level_set`` the level sets' change."""
-    return Volumes(
-        emitted=core["emitted"],
-        eroded=core.get("eroded", 0.0),
-        deposited=core["deposited"],
-        levelSet=level_set,
-        inFlight=core["in_flight"],
-        sliding=core["sliding"],
-        left=core["left"],
-        discarded=core["discarded"],
-        packed=core["packed"],
-        avalanched=core["avalanched"],
-    )
+@dataclass
+class PieceRun:
+    """What one piece of a stage ran (:meth:`StageLoop.run_piece`)."""
+
+    sampled: SampledWind | None
+    decision: Decision
+    core: dict[str, Any]
+    erosion: ErosionRecord | None
+    change: float  # [m] largest column depth change over the piece (0 when not measured)
+
+    def piece_record(self, fraction: float) -> PieceRecord:
+        return PieceRecord(
+            fraction=fraction,
+            surfaceChange=self.change,
+            emitted=self.core["emitted"],
+            remeshed=self.decision.solve,
+            windReason=self.decision.reason,
+        )
 
 
-def core_counts(core: dict[str, Any]) -> dict[str, Any]:
-    """The record's fields that are the core's counters and slope bounds."""
+VOLUME_KEYS = {
+    "emitted": "emitted",
+    "eroded": "eroded",
+    "deposited": "deposited",
+    "inFlight": "in_flight",
+    "sliding": "sliding",
+    "left": "left",
+    "discarded": "discarded",
+    "packed": "packed",
+    "avalanched": "avalanched",
+}
+
+
+def volumes(cores: list[dict[str, Any]], level_set: float) -> Volumes:
+    """The stage's volumes, summed over its pieces' core stats; ``level_set`` the level
+    sets' change over the whole stage."""
+    total = {k: sum(c.get(v, 0.0) for c in cores) for k, v in VOLUME_KEYS.items()}
+    return Volumes(levelSet=level_set, **total)
+
+
+def core_counts(cores: list[dict[str, Any]]) -> dict[str, Any]:
+    """The record's fields that are the core's counters (summed over the pieces) and slope
+    bounds (the steepest; the angle of repose is the stage's)."""
     return {
-        "maxSlopeDeg": core["max_slope_deg"],
-        "thetaAORDeg": core["theta_aor_deg"],
-        "packages": core["packages"],
-        "collisions": core["collisions"],
-        "updates": core["updates"],
-        "voxels": core["voxels"],
+        "maxSlopeDeg": max(c["max_slope_deg"] for c in cores),
+        "thetaAORDeg": cores[-1]["theta_aor_deg"],
+        "packages": sum(c["packages"] for c in cores),
+        "collisions": sum(c["collisions"] for c in cores),
+        "updates": sum(c["updates"] for c in cores),
+        "voxels": cores[-1]["voxels"],
     }
+
+
+def merge_erosion(records: list[ErosionRecord | None]) -> ErosionRecord | None:
+    """The stage's erosion from its pieces': volumes and counts summed, maxima kept."""
+    done = [r for r in records if r is not None]
+    if len(done) <= 1:
+        return done[0] if done else None
+    return ErosionRecord(
+        faces=done[-1].faces,
+        erodingFaces=max(r.erodingFaces for r in done),
+        maxUStar=max(r.maxUStar for r in done),
+        maxDepth=max(r.maxDepth for r in done),
+        volume=sum(r.volume for r in done),
+        packages=sum(r.packages for r in done),
+        hops=sum(r.hops for r in done),
+    )
 
 
 def wind_fields(wind: Wind, decision: Decision) -> dict[str, Any]:

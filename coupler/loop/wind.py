@@ -108,15 +108,18 @@ class StageWind:
         return tuple(float(x) for x in region.lo), spacing, shape
 
     def for_stage(
-        self, stage: int, timer: Timer, points: np.ndarray | None
+        self, stage: int, timer: Timer, points: np.ndarray | None, piece: int = 0
     ) -> tuple[SampledWind | None, Decision]:
-        """The stage's wind on the sample grid, solved or reused (:func:`decide`)."""
+        """The stage's wind on the sample grid, solved or reused (:func:`decide`). A later
+        ``piece`` of a split stage (:mod:`coupler.loop.pieces`) that re-solves replaces the
+        stage's time; one that reuses keeps it."""
         wind = self.props.wind_for_stage(stage)
         if not wind.enabled or self.case is None or points is None:
             return None, NO_WIND
         decision = decide(wind, self.last_solve_wind, self.last_solve_points, points)
         if not decision.solve:
-            self.case.reuse(stage)  # ParaView still sees one time per stage
+            if piece == 0:
+                self.case.reuse(stage)  # ParaView still sees one time per stage
             return self.last_wind, decision
         with timer.phase("cfd"):
             changed = self.case.retarget(wind)
