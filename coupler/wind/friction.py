@@ -5,7 +5,9 @@ Friction velocity
     patches ``snow`` and ``ground``). simpleFoam and pisoFoam are incompressible, so the
     written τ_w is kinematic, τ_w/ρ_air [m²/s²], and the friction velocity is
     u* = sqrt(|τ_w|) [m/s]. :func:`read_friction` returns the wall faces of one published time
-    (face centres, areas, u*).
+    (face centres, areas, u*). This is the wall shear's u*, not the wall function's k-based
+    Cμ^¼ √k_P: the rough-wall function (z0 per face, :mod:`coupler.wind.roughness`) makes
+    |τ_w| the product of that and the log law's κ U_P / ln((y_P + z0)/z0) (docs/design.md).
 
 Erosion law
     Naaim, Naaim-Bouvet & Martinez (1998, Ann. Glaciol. 26) erosion flux, in the form used by

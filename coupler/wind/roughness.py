@@ -64,12 +64,18 @@ def on_objects(
     step = np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
     z = np.minimum(bottom + step * tolerance, top[owner])  # the last sample is the top
     samples = np.column_stack([c[idx[owner], 0], c[idx[owner], 1], z])
-    cloud = pv.PolyData(samples)
     close = np.zeros(len(samples), dtype=bool)
-    for solid in objects:
-        d = cloud.compute_implicit_distance(solid).point_data["implicit_distance"]
+    for solid in objects:  # each object only for the samples in its box
+        box_lo = np.asarray(solid.bounds[0::2]) - tolerance
+        box_hi = np.asarray(solid.bounds[1::2]) + tolerance
+        mine = np.flatnonzero(np.all((samples >= box_lo) & (samples <= box_hi), axis=1))
+        mine = mine[~close[mine]]
+        if mine.size == 0:
+            continue
+        cloud = pv.PolyData(samples[mine])
+        d = np.asarray(cloud.compute_implicit_distance(solid).point_data["implicit_distance"])
         inside = cloud.select_interior_points(solid, check_surface=False)["selected_points"]
-        close |= (np.abs(np.asarray(d)) <= tolerance) | (np.asarray(inside) > 0)
+        close[mine] = (np.abs(d) <= tolerance) | (np.asarray(inside) > 0)
     found = np.zeros(idx.size, dtype=bool)
     np.logical_or.at(found, owner, close)
     hit[idx] = found
