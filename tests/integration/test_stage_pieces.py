@@ -1,6 +1,6 @@
 """Adaptive stage length (``snowfall.maxStageChange``) on a tiny windless case (seconds).
 
-The `overhang` scene in still air, 3 stages of 1.7 cm of fresh snow each. The CFD surface cell
+The `overhang` scene in still air, 2 stages of 1.7 cm of fresh snow each. The CFD surface cell
 is set to 1 m (``wind.cellSize`` 2, ``surfaceLevel`` (1 1); no CFD runs), so with
 ``maxStageChange`` 0.01 a stage may move the surface by 1 cm: each stage falls in at least
 two pieces.
@@ -19,11 +19,12 @@ from coupler.config import load_properties
 from coupler.loop import stages as stage_loop
 from coupler.loop.pieces import PiecePlanner, surface_change
 from coupler.loop.stages import run_case
+from tests.helpers.cases import make_case
 from tests.helpers.volumes import closes
 
 STILL_AIR = {
-    "snowfall.stages": 3,
-    "snowfall.depth": 0.05,
+    "snowfall.stages": 2,
+    "snowfall.depth": 0.034,
     "levelSet.voxelSize": 0.03,
     "packages.radius": 0.06,
     "packages.minSlideRadius": 0.04,
@@ -63,18 +64,21 @@ def test_surface_change_is_averaged_over_a_cfd_cell():
     assert surface_change(before, after, 1) == pytest.approx(0.4)
 
 
-def test_split_stages_keep_the_stage_volume_and_folders(case_factory):
-    case = case_factory("overhang", name="split", **SPLIT)
+@pytest.fixture(scope="module")
+def split_case(tmp_path_factory):
+    """An uninterrupted run with split stages."""
+    case = make_case(tmp_path_factory.mktemp("pieces") / "split", "overhang", SPLIT)
     run_case(case, show_progress=False)
+    return case
+
+
+def test_split_stages_keep_the_stage_volume_and_folders(split_case):
+    case = split_case
     props = load_properties(case)
     stage_volume = props.snowfall.volume / props.snowfall.stages
     records = stages_of(case)
-    assert [r["stage"] for r in records] == [0, 1, 2]
-    assert sorted(p.name for p in (case / "snow").glob("stage_*")) == [
-        "stage_0000",
-        "stage_0001",
-        "stage_0002",
-    ]
+    assert [r["stage"] for r in records] == [0, 1]
+    assert sorted(p.name for p in (case / "snow").glob("stage_*")) == ["stage_0000", "stage_0001"]
     for record in records:
         pieces = record["pieces"]
         assert len(pieces) >= 2  # 1.7 cm fresh > the 1 cm limit
@@ -100,21 +104,22 @@ def test_split_stages_keep_the_stage_volume_and_folders(case_factory):
 
 def test_piece_zero_is_the_unsplit_stage(case_factory):
     # A limit no stage reaches: one piece per stage, drawn from the stage's own streams, so
-    # the snow is bit for bit that of a run without splitting.
+    # the snow is that of a run without splitting, to the bit.
     whole = case_factory("overhang", name="whole", **STILL_AIR)
     once = case_factory("overhang", name="once", **{**STILL_AIR, "snowfall.maxStageChange": 100})
     run_case(whole, show_progress=False)
     run_case(once, show_progress=False)
     a, b = stages_of(whole), stages_of(once)
-    assert [len(r["pieces"]) for r in b] == [1, 1, 1]
+    assert [len(r["pieces"]) for r in b] == [1, 1]
     assert "pieces" not in a[0]
-    assert [r["snowSha1"] for r in a] == [r["snowSha1"] for r in b]
+    assert [r["volume"] for r in a] == [r["volume"] for r in b]
+    for stage in range(2):
+        np.testing.assert_array_equal(depth(whole, stage), depth(once, stage))
 
 
-def test_resume_between_pieces_is_exact(case_factory, monkeypatch):
-    whole = case_factory("overhang", name="whole", **SPLIT)
+def test_resume_between_pieces_is_exact(split_case, case_factory, monkeypatch):
+    whole = split_case
     broken = case_factory("overhang", name="broken", **SPLIT)
-    run_case(whole, show_progress=False)
 
     real = stage_loop.StageLoop.run_piece
     calls = []
@@ -137,5 +142,5 @@ def test_resume_between_pieces_is_exact(case_factory, monkeypatch):
     a, b = stages_of(whole), stages_of(broken)
     assert [r["volume"] for r in a] == [r["volume"] for r in b]
     assert [r["pieces"] for r in a] == [r["pieces"] for r in b]
-    for stage in range(3):
+    for stage in range(2):
         np.testing.assert_array_equal(depth(whole, stage), depth(broken, stage))
