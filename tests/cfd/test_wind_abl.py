@@ -80,7 +80,7 @@ def test_snow_covered_domain_keeps_its_log_law_and_u_star(tmp_path):
     wc = solve_empty(tmp_path, wind)
     assert_log_law(wc, wind)
     # u* = √|τ_w| on the ground faces at the same stations (each a 0.5 m strip across the
-    # box) against the inlet's u* (0.236 m/s here). 5 %: as the profile, which the wall
+    # box) against the inlet's u* (0.247 m/s here). 5 %: as the profile, which the wall
     # function ties to u* through the first cell centre's speed.
     faces = read_friction(wc.case_dir, "1")
     on_ground = faces.patch == WALL_PATCHES.index("ground")

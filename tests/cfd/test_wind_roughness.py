@@ -1,13 +1,14 @@
 """The snow's roughness on an exposed flat roof: u* follows the log law of the snow's z0.
 
-A long, low platform (8 m along the wind, 0.5 m high, across the whole box) stands on a
+A long, low platform (20 m along the wind, 0.5 m high, across the whole box) stands on a
 terrain of z0 = 1 cm; its faces get ``wind.snowRoughness`` (0.5 mm,
 :mod:`coupler.wind.roughness`), the ground keeps the terrain's z0. u* is the coupler's,
-√|τ_w| from ``wallShearStress`` (:mod:`coupler.wind.friction`), on the roof's faces from 8 to
-15 roof heights behind its leading edge (past the separation at the edge, before the rear
-edge). The log law of the snow's z0 through the speed U_P of the cell above each face,
-u* = κ U_P / ln((y_P + z0)/z0) at that cell centre's height y_P above the roof, must match it
-within 10 %; with the terrain's z0 the same speeds give a u* about twice as large.
+√|τ_w| from ``wallShearStress`` (:mod:`coupler.wind.friction`), on the roof's faces from 12 to
+19.5 m behind its leading edge (24 to 39 roof heights: past the separation at the edge and
+most of the adjustment of k to the smoother surface, before the rear edge). The log law of the
+snow's z0 through the speed U_P of the cell above each face, u* = κ U_P / ln((y_P + z0)/z0) at
+that cell centre's height y_P above the roof, must match it within 10 %; with the terrain's z0
+the same speeds give a u* about twice as large.
 """
 
 from __future__ import annotations
@@ -29,14 +30,14 @@ from tests.cfd.test_wind_abl import SNOW_Z0, WIND
 from tests.helpers.wind import write_stl
 
 ROOF = 0.5  # platform height [m]
-LENGTH = 8.0  # along the wind [m]
+LENGTH = 20.0  # along the wind [m]
 
 
 @pytest.mark.cfd
 def test_exposed_flat_roof_has_the_snow_log_law(tmp_path):
     wind = replace(WIND, snow_roughness=SNOW_Z0)
     platform = box(0.0, -3.0, LENGTH, 3.0, ROOF)
-    stl = write_stl(tmp_path / "platform.stl", ground(-6, -3, 16, 3) + [platform], 0.5)
+    stl = write_stl(tmp_path / "platform.stl", ground(-6, -3, LENGTH + 8, 3) + [platform], 0.5)
     wc = WindCase(tmp_path / "case", wind)
     wc.padding = Padding(upstream=2, downstream=3, sides=0.5, top=2)
     wc.objects = [surface_mesh(*mesh_object([platform], 0.5))]
@@ -47,7 +48,7 @@ def test_exposed_flat_roof_has_the_snow_log_law(tmp_path):
     faces = read_friction(wc.case_dir, "1")
     x, z = faces.centres[:, 0], faces.centres[:, 2]
     roof = (faces.patch == WALL_PATCHES.index("snow")) & (np.abs(z - ROOF) < 0.02)
-    roof &= (x > 8 * ROOF) & (x < LENGTH - 0.5)
+    roof &= (x > 12.0) & (x < LENGTH - 0.5)
     assert roof.sum() >= 10
     time_dir = wc.case_dir / "1"
     u = np.asarray(FoamFieldFile(time_dir / "U").internal_field)
@@ -63,7 +64,8 @@ def test_exposed_flat_roof_has_the_snow_log_law(tmp_path):
         return float(np.average(KAPPA * speed / np.log((y_p + z0) / z0), weights=weights))
 
     # 10 %: the wall function's u* is √(u*_k · κ U_P / ln((y_P + z0)/z0)), u*_k = Cμ^¼ √k_P,
-    # and k above the roof is not quite in equilibrium with the new surface.
+    # and k over the roof still carries some of the rougher approach's turbulence (measured:
+    # u*_k 0.31 against 0.27 m/s from U_P, so √|τ_w| is 5-7 % above the log law's).
     assert measured == pytest.approx(log_law_u_star(SNOW_Z0), rel=0.10)
     assert measured < 0.7 * log_law_u_star(wind.roughness)
     assert math.isfinite(measured) and measured > 0.0
