@@ -72,16 +72,16 @@ def saturation(temperature: float, voxel: float, radius: float, stage_depth: flo
         runs.append(
             {
                 **{
-                    key: st[key]
+                    key: getattr(st, key)
                     for key in ("emitted", "deposited", "discarded", "left", "packed", "avalanched")
                 },
-                "packages": st["packages"],
-                "slide_packages": st["slide_packages"],
-                "collisions": st["collisions"],
-                "updates": st["updates"],
-                "seconds": st["seconds"],
-                "update_seconds": st["update_seconds"],
-                "max_slope_deg": st["max_slope_deg"],
+                "packages": st.packages,
+                "slide_packages": st.slidePackages,
+                "collisions": st.collisions,
+                "updates": st.updates,
+                "seconds": st.seconds,
+                "update_seconds": st.updateSeconds,
+                "max_slope_deg": st.maxSlopeDeg,
                 "cap_volume": caps[-1],
                 "update_ms_mean": 1e3
                 * float(np.mean(log["write_seconds"] + log["renorm_seconds"])),
@@ -98,12 +98,12 @@ def saturation(temperature: float, voxel: float, radius: float, stage_depth: flo
         )
         print(
             f"  T={temperature} stage {k}: {runs[-1]['seconds']:.1f}s, cap {caps[-1]:.4f} m3,"
-            f" {st['packages']} packages, {st['collisions']} collisions,"
-            f" discarded {st['discarded'] / st['emitted']:.2%},"
-            f" packed {st['packed'] / st['emitted']:.2%},"
-            f" avalanched {st['avalanched'] / st['emitted']:.2%},"
-            f" deposited {st['deposited'] / st['emitted']:.2%},"
-            f" slope {st['max_slope_deg']:.1f}°",
+            f" {st.packages} packages, {st.collisions} collisions,"
+            f" discarded {st.discarded / st.emitted:.2%},"
+            f" packed {st.packed / st.emitted:.2%},"
+            f" avalanched {st.avalanched / st.emitted:.2%},"
+            f" deposited {st.deposited / st.emitted:.2%},"
+            f" slope {st.maxSlopeDeg:.1f}°",
             flush=True,
         )
         if k > 0 and caps[-1] - caps[-2] < 0.05 * caps[-1]:
@@ -141,12 +141,12 @@ def update_scaling(radius: float, quick: bool):
                 "voxel": voxel,
                 "voxels": scene.voxel_count(),
                 "build_seconds": build,
-                "collisions": st["collisions"],
-                "updates": st["updates"],
-                "local_update_ms_per_update": 1e3 * st["update_seconds"] / max(1, st["updates"]),
+                "collisions": st.collisions,
+                "updates": st.updates,
+                "local_update_ms_per_update": 1e3 * st.updateSeconds / max(1, st.updates),
                 "local_update_us_per_collision": 1e6
-                * st["update_seconds"]
-                / max(1, st["collisions"]),
+                * st.updateSeconds
+                / max(1, st.collisions),
                 "renormalized_voxels_per_update": float(np.mean(log["renormalized_voxels"])),
                 "tracker_normalize_full_ms": 1e3 * scene.time_tracker_normalize(False),
                 "tracker_normalize_masked_ms": 1e3 * scene.time_tracker_normalize(True, 500),

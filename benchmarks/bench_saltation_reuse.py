@@ -41,8 +41,8 @@ def main() -> None:
         p = slab_stage(stage)
         start = time.perf_counter()
         s = scene.run_stage(WIND, p)
-        row = {k: s[k] / s["emitted"] for k in ("deposited", "left", "packed", "discarded")}
-        row.update(stage=stage, hops=s["hops"], seconds=time.perf_counter() - start)
+        row = {k: getattr(s, k) / s.emitted for k in ("deposited", "left", "packed", "discarded")}
+        row.update(stage=stage, hops=s.hops, seconds=time.perf_counter() - start)
         rows.append(row)
         print(
             f"stage {stage}: deposited {row['deposited']:.3f}, left {row['left']:.3f}, "

@@ -433,7 +433,7 @@ class StageLoop:
             self._write_stage(stage, sampled)
         entry = self._stage_entry(stage, core, wind_info, timer, before)
         if erosion_info is not None:
-            erosion_info["hops"] = int(core["hops"])  # landings that did not settle: saltated on
+            erosion_info["hops"] = int(core.hops)  # landings that did not settle: saltated on
             entry["erosion"] = erosion_info
         self.stats["stages"].append(entry)
         write_json(self.snow_dir / STATS_FILE, self.stats)
@@ -479,29 +479,34 @@ class StageLoop:
         return info
 
     def _stage_entry(
-        self, stage: int, core: dict, wind_info: dict, timer: StageTimer, before: float
+        self,
+        stage: int,
+        core: snow_core.StageStats,
+        wind_info: dict,
+        timer: StageTimer,
+        before: float,
     ) -> dict:
         wind = self.props.wind_for_stage(stage)
         volume = {
-            "emitted": core["emitted"],
-            "eroded": core.get("eroded", 0.0),
-            "deposited": core["deposited"],
+            "emitted": core.emitted,
+            "eroded": core.eroded,
+            "deposited": core.deposited,
             "levelSet": self.scene.snow_volume() - before,
-            "inFlight": core["in_flight"],
-            "sliding": core["sliding"],
-            "left": core["left"],
-            "discarded": core["discarded"],
-            "packed": core["packed"],
-            "avalanched": core["avalanched"],
+            "inFlight": core.inFlight,
+            "sliding": core.sliding,
+            "left": core.left,
+            "discarded": core.discarded,
+            "packed": core.packed,
+            "avalanched": core.avalanched,
         }
         return {
             "stage": stage,
             "volume": volume,
-            "maxSlopeDeg": core["max_slope_deg"],
-            "thetaAORDeg": core["theta_aor_deg"],
-            "packages": core["packages"],
-            "collisions": core["collisions"],
-            "updates": core["updates"],
+            "maxSlopeDeg": core.maxSlopeDeg,
+            "thetaAORDeg": core.thetaAORDeg,
+            "packages": core.packages,
+            "collisions": core.collisions,
+            "updates": core.updates,
             "remeshed": wind_info["remeshed"],
             "windReason": wind_info["reason"],
             "windSpeed": wind.speed if wind.enabled else 0.0,
@@ -509,7 +514,7 @@ class StageLoop:
             "windStage": self.last_wind_stage if self.last_wind is not None else stage,
             "snowSha1": file_sha1(stage_dir(self.case_dir, stage) / "snow.vdb"),
             "cells": self.last_cells if wind_info["reason"] != "no wind" else 0,
-            "voxels": core["voxels"],
+            "voxels": core.voxels,
             "seconds": {k: round(v, 3) for k, v in timer.seconds.items()},
         }
 

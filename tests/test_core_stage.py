@@ -25,9 +25,9 @@ def make_params(volume, origin, u, v, radius=0.03, temperature=-15.0, voxel=0.02
 
 
 def closes(stats):
-    out = stats["deposited"] + stats["left"] + stats["discarded"]
-    out += stats["in_flight"] + stats["sliding"]
-    return abs(stats["emitted"] - out) / stats["emitted"]
+    out = stats.deposited + stats.left + stats.discarded
+    out += stats.inFlight + stats.sliding
+    return abs(stats.emitted - out) / stats.emitted
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +44,8 @@ def flat():
 
 def test_flat_depth_uniform_and_conserved(flat):
     scene, stats, area, _ = flat
-    assert stats["deposited"] >= 0.99 * stats["emitted"]
-    assert stats["discarded"] < 0.01 * stats["emitted"]
+    assert stats.deposited >= 0.99 * stats.emitted
+    assert stats.discarded < 0.01 * stats.emitted
     # Depth away from the source edges (0.4 m margin) on a 2 cm raster, averaged in 20 cm
     # cells (packages are 3 cm): uniform within 5 % RMS about its mean (measured 1.6-2.2 %).
     d = scene.depth_raster((-0.4, -0.39), 0.02, 40, 40)
@@ -53,22 +53,22 @@ def test_flat_depth_uniform_and_conserved(flat):
     assert cells.std() / cells.mean() < 0.05, cells
     # The depth raster over the whole slab holds exactly what was deposited (1 %) ...
     whole = scene.depth_raster((-1.25, -1.25), 0.02, 126, 126).sum() * 0.02**2
-    assert whole == pytest.approx(stats["deposited"], rel=0.01)
+    assert whole == pytest.approx(stats.deposited, rel=0.01)
     # ... and the centre is at deposited / source area within 1 % (measured +0.00, +0.06,
     # +0.34 % for seeds 1-3 with low-discrepancy spawn points; independent draws scatter the
     # centre's share of packages by 2 %, which is what a 1 % test could not see past).
-    assert d.mean() == pytest.approx(stats["deposited"] / area, rel=0.01)
+    assert d.mean() == pytest.approx(stats.deposited / area, rel=0.01)
 
 
 def test_flat_bookkeeping_and_level_set(flat):
     scene, stats, _, before = flat
     assert closes(stats) < 1e-3
-    assert stats["in_flight"] == 0 and stats["sliding"] == 0
-    assert stats["packed"] < 0.01 * stats["emitted"]  # crumbs too small to shape: 0.39 %
-    assert stats["level_set"] == pytest.approx(stats["deposited"], rel=0.05)
-    assert scene.snow_volume() - before == pytest.approx(stats["level_set"], rel=1e-9)
-    assert stats["max_slope_deg"] <= 90 - stats["theta_aor_deg"] + 5
-    assert stats["updates"] >= stats["collisions"] // 400
+    assert stats.inFlight == 0 and stats.sliding == 0
+    assert stats.packed < 0.01 * stats.emitted  # crumbs too small to shape: 0.39 %
+    assert stats.levelSet == pytest.approx(stats.deposited, rel=0.05)
+    assert scene.snow_volume() - before == pytest.approx(stats.levelSet, rel=1e-9)
+    assert stats.maxSlopeDeg <= 90 - stats.thetaAORDeg + 5
+    assert stats.updates >= stats.collisions // 400
 
 
 def sphere_scene(temperature, volume=0.3, threads=0, seed=1):
@@ -103,7 +103,7 @@ def spheres():
 def test_sphere_bookkeeping(spheres, temperature):
     scene, stats = spheres[temperature]
     assert closes(stats) < 1e-3
-    assert stats["level_set"] == pytest.approx(stats["deposited"], rel=0.05)
+    assert stats.levelSet == pytest.approx(stats.deposited, rel=0.05)
     assert scene.check_level_sets() == "" or "NormGrad" in scene.check_level_sets()
 
 
@@ -111,18 +111,18 @@ def test_sphere_bookkeeping(spheres, temperature):
 @pytest.mark.parametrize("temperature", [-2.0, -8.0])
 def test_sphere_slope_bound(spheres, temperature):
     _, stats = spheres[temperature]
-    assert stats["max_slope_deg"] <= 90 - stats["theta_aor_deg"] + 5
+    assert stats.maxSlopeDeg <= 90 - stats.thetaAORDeg + 5
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("temperature", [-2.0, -8.0])
 def test_sphere_discarded_below_one_percent(spheres, temperature):
     _, stats = spheres[temperature]
-    assert stats["discarded"] < 0.01 * stats["emitted"]  # measured 0.00 % at both
+    assert stats.discarded < 0.01 * stats.emitted  # measured 0.00 % at both
     # Packed rests (squeezed where no stable shape fits) are part of deposited, and few:
     # measured 1.1 % (-2 C), 1.0 % (-8 C); 12 % was discarded at -8 C before they were packed.
-    assert 0.0 < stats["packed"] < 0.02 * stats["emitted"]
-    assert stats["packed"] <= stats["deposited"]
+    assert 0.0 < stats.packed < 0.02 * stats.emitted
+    assert stats.packed <= stats.deposited
 
 
 def test_packed_rests_lie_in_the_wedge_under_the_sphere():
@@ -134,11 +134,11 @@ def test_packed_rests_lie_in_the_wedge_under_the_sphere():
     p = make_params(0.1, (-0.5, -0.5, 1.2), (1, 0, 0), (0, 1, 0), temperature=-8.0)
     stats = scene.run_stage(CALM, p, trace=True)
     assert closes(stats) < 1e-3
-    assert stats["discarded"] < 0.01 * stats["emitted"]
+    assert stats.discarded < 0.01 * stats.emitted
     trace = scene.last_trace()
     at, volume = trace["packs"], trace["pack_volumes"]
-    assert len(at) == stats["packed_packages"]
-    assert volume.sum() == pytest.approx(stats["packed"], rel=1e-9)
+    assert len(at) == stats.packedPackages
+    assert volume.sum() == pytest.approx(stats.packed, rel=1e-9)
     under = (np.hypot(at[:, 0], at[:, 1]) < 0.45) & (at[:, 2] < 0.4)  # below the equator
     assert volume[under].sum() >= 0.9 * volume.sum()
 
@@ -219,10 +219,10 @@ def test_avalanche_re_emits_what_it_takes_off():
 
     scene, stats, before = run(1.0)
     assert closes(stats) < 1e-3
-    assert stats["avalanched"] > 0 and stats["avalanches"] > 0
+    assert stats.avalanched > 0 and stats.avalanches > 0
     trace = scene.last_trace()
-    assert len(trace["avalanches"]) == stats["avalanches"]
-    assert trace["avalanche_volumes"].sum() == pytest.approx(stats["avalanched"], rel=1e-9)
-    assert scene.snow_volume() - before == pytest.approx(stats["deposited"], rel=0.05)
+    assert len(trace["avalanches"]) == stats.avalanches
+    assert trace["avalanche_volumes"].sum() == pytest.approx(stats.avalanched, rel=1e-9)
+    assert scene.snow_volume() - before == pytest.approx(stats.deposited, rel=0.05)
     _, off, _ = run(0.0)
-    assert off["avalanched"] == 0 and off["avalanches"] == 0 and closes(off) < 1e-3
+    assert off.avalanched == 0 and off.avalanches == 0 and closes(off) < 1e-3

@@ -155,20 +155,20 @@ def test_reentrained_packages_close_the_bookkeeping(tmp_path):
     before = scene.snow_volume()
     wind = snow_core.Wind(speed=2.0, direction=(1, 0, 0), roughness=0.001, reference_height=1.0)
     stats = scene.run_stage(wind, p)
-    assert stats["eroded"] == pytest.approx(result["volume"], rel=1e-12)
+    assert stats.eroded == pytest.approx(result["volume"], rel=1e-12)
     v = {
-        "emitted": stats["emitted"],
-        "eroded": stats["eroded"],
-        "deposited": stats["deposited"],
-        "left": stats["left"],
-        "discarded": stats["discarded"],
-        "inFlight": stats["in_flight"],
-        "sliding": stats["sliding"],
+        "emitted": stats.emitted,
+        "eroded": stats.eroded,
+        "deposited": stats.deposited,
+        "left": stats.left,
+        "discarded": stats.discarded,
+        "inFlight": stats.inFlight,
+        "sliding": stats.sliding,
     }
     assert closes(v) < 1e-9
-    assert stats["deposited"] > 0.0 and stats["packages"] == len(p.entrain_volumes)
+    assert stats.deposited > 0.0 and stats.packages == len(p.entrain_volumes)
     # levelSetVolume against the deposits' grid measure: loose (the erosion cliff rims)
-    assert scene.snow_volume() - before == pytest.approx(stats["deposited"], rel=0.15)
+    assert scene.snow_volume() - before == pytest.approx(stats.deposited, rel=0.15)
     with pytest.raises(ValueError, match="same length"):
         p.entrain_volumes = p.entrain_volumes[:-1]
         scene.run_stage(wind, p)

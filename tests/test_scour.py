@@ -53,21 +53,21 @@ def scoured():
 
 
 def closes(s: dict) -> float:
-    out = s["deposited"] + s["left"] + s["discarded"] + s["in_flight"] + s["sliding"]
-    return abs(s["emitted"] + s["eroded"] - out) / s["emitted"]
+    out = s.deposited + s.left + s.discarded + s.inFlight + s.sliding
+    return abs(s.emitted + s.eroded - out) / s.emitted
 
 
 def test_threshold_above_every_ustar_changes_nothing(calm_bed):
     _, base, _ = calm_bed
     _, same, _ = run(0.5, threshold=0.6)
-    for key in ("deposited", "left", "collisions", "slide_packages", "level_set", "packed"):
-        assert same[key] == base[key], key
-    assert same["hops"] == 0
+    for key in ("deposited", "left", "collisions", "slidePackages", "levelSet", "packed"):
+        assert getattr(same, key) == getattr(base, key), key
+    assert same.hops == 0
 
 
 def test_no_package_settles_in_the_scour_strip(scoured):
     _, stats, trace = scoured
-    assert stats["hops"] > 100  # measured: see the closing note of issue 8
+    assert stats.hops > 100  # measured: see the closing note of issue 8
     # Points with |x| < 0.2 are nearest a scouring face (the faces tile the plane), so no
     # deposit or pack lands there; 1 cm (a third of a voxel) for the shift of the collision
     # plane (eq. 3.24) between the tested landing and the deposit's centre.
@@ -75,7 +75,7 @@ def test_no_package_settles_in_the_scour_strip(scoured):
         x = trace[key][:, 0]
         assert not np.any(np.abs(x) < STRIP - 0.01), (key, x[np.abs(x) < STRIP])
     assert closes(stats) < 1e-3
-    assert stats["discarded"] < 0.01 * stats["emitted"]
+    assert stats.discarded < 0.01 * stats.emitted
 
 
 def test_the_strip_stays_bare_and_the_snow_goes_downwind(calm_bed, scoured):
@@ -133,7 +133,7 @@ def test_tominaga_law_settles_one_minus_ustar_ratio_squared():
     # u* = u*t/2 on every face: a landing settles with probability 1 - 1/4, so a quarter of
     # the landings hop (binomial, ~12k landings: sigma 0.004; tolerance 0.02).
     _, stats, _ = run(0.1, threshold=0.2, law="tominaga", u_outside=0.1)
-    share = stats["hops"] / stats["scour_landings"]
+    share = stats.hops / stats.scourLandings
     assert share == pytest.approx(0.25, abs=0.02), stats
     assert closes(stats) < 1e-3
 
@@ -141,7 +141,7 @@ def test_tominaga_law_settles_one_minus_ustar_ratio_squared():
 def test_saltation_against_a_wall_settles_at_its_foot():
     # Scour everywhere (u* = 0.5 > u*t) on a slab with a wall across the wind at x = 0.3: the
     # saltating snow cannot climb the wall, its flux converges at the foot and settles there
-    # (stats saltation_stops) instead of being packed as stuck packages (was 40 % packed).
+    # (StageStats.saltationStops) instead of being packed as stuck packages (was 40 % packed).
     scene = sc.Scene(voxel_size=0.03, half_width=3)
     scene.add_object("ground", *box((-1.2, -1.2, -0.3), (1.2, 1.2, 0.0)), 0.8)
     scene.add_object("wall", *box((0.3, -1.2, -0.01), (0.6, 1.2, 0.5)), 0.5)
@@ -157,8 +157,8 @@ def test_saltation_against_a_wall_settles_at_its_foot():
     p.scour_threshold = 0.2
     stats = scene.run_stage(WIND, p, trace=True)
     assert closes(stats) < 1e-3
-    assert stats["saltation_stops"] > 0
-    assert stats["packed"] < 0.1 * stats["emitted"]  # measured 3.6 %
+    assert stats.saltationStops > 0
+    assert stats.packed < 0.1 * stats.emitted  # measured 3.6 %
     # What settles lies against the wall's foot (within 0.3 m upwind of it), not on the
     # scoured ground before it; the rest leaves the slab.
     x = scene.last_trace()["deposits"][:, 0]
@@ -177,7 +177,7 @@ def test_saltation_settles_on_lumpy_snow_as_on_bare_ground():
     for stage in range(2):
         stats = scene.run_stage(WIND_3MS, slab_stage(stage))
         assert closes(stats) < 1e-3
-        assert stats["packed"] < 0.05 * stats["emitted"]  # measured 0.0 / 1.0 %
-        shares.append(stats["deposited"] / stats["emitted"])
+        assert stats.packed < 0.05 * stats.emitted  # measured 0.0 / 1.0 %
+        shares.append(stats.deposited / stats.emitted)
     assert shares[0] > 0.9  # measured 0.937: bare ground holds nearly all of it
     assert shares[1] > 0.85 * shares[0], shares

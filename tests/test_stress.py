@@ -67,17 +67,17 @@ def run_checked(scene, wind, p, label="", defer=False, trace=False):
     stats = scene.run_stage(wind, p, trace=trace)
     gaps = []
 
-    numbers = [v for v in stats.values() if isinstance(v, int | float)]
+    numbers = [v for v in stats.as_dict().values() if isinstance(v, int | float)]
     assert all(math.isfinite(v) for v in numbers), f"{label}: non-finite stats {stats}"
     snow_after = scene.sample_phi(probes)
     assert np.isfinite(snow_after).all(), f"{label}: NaN in the snow level set"
 
-    out = stats["deposited"] + stats["left"] + stats["discarded"] + stats["in_flight"]
-    out += stats["sliding"]
-    assert abs(stats["emitted"] - out) <= 1e-3 * stats["emitted"], f"{label}: {stats}"
-    assert stats["in_flight"] == 0.0 and stats["sliding"] == 0.0
-    if stats["discarded"] > 0.01 * stats["emitted"]:
-        gaps.append(f"discarded {stats['discarded'] / stats['emitted']:.2%} > 1 %")
+    out = stats.deposited + stats.left + stats.discarded + stats.inFlight
+    out += stats.sliding
+    assert abs(stats.emitted - out) <= 1e-3 * stats.emitted, f"{label}: {stats}"
+    assert stats.inFlight == 0.0 and stats.sliding == 0.0
+    if stats.discarded > 0.01 * stats.emitted:
+        gaps.append(f"discarded {stats.discarded / stats.emitted:.2%} > 1 %")
 
     # Bit for bit: the solid is never written.
     np.testing.assert_array_equal(scene.sample_solid_phi(probes), solid_before)
@@ -94,11 +94,11 @@ def run_checked(scene, wind, p, label="", defer=False, trace=False):
         gaps.append(f"snow surface moved inward by {shrink / voxel:.2f} voxel")
     gaps += level_set_gaps(scene, label)
     gained = scene.snow_volume() - volume_before
-    if gained != pytest.approx(stats["deposited"], rel=0.05, abs=2 * voxel**3 * 100):
-        gaps.append(f"level-set volume {gained:.4g} vs deposited {stats['deposited']:.4g}")
+    if gained != pytest.approx(stats.deposited, rel=0.05, abs=2 * voxel**3 * 100):
+        gaps.append(f"level-set volume {gained:.4g} vs deposited {stats.deposited:.4g}")
 
     bound = 90.0 - sc.theta_aor_deg(p.temperature) + SLOPE_TOLERANCE_DEG
-    slope = scene.max_slope_deg() if stats["deposited"] > 0 else 0.0
+    slope = scene.max_slope_deg() if stats.deposited > 0 else 0.0
     if slope > bound:
         gaps.append(f"slope {slope:.1f}° > bound {bound:.1f}°")
     if defer:  # the caller asserts more first, then calls report_gaps
@@ -162,7 +162,7 @@ def test_wind_speed_range(speed):
     p = params(0.01, source, domain_min=(-2.0, -2.0, -0.5), domain_max=(2.0, 2.0, 3.0))
     stats = run_checked(scene, wind, p, f"U={speed}")
     if speed >= 20.0:
-        assert stats["left"] > stats["deposited"]
+        assert stats.left > stats.deposited
 
 
 @pytest.mark.parametrize("smoothness", [0.0, 1.0])
@@ -188,7 +188,7 @@ def test_smoothness_extremes(smoothness):
 def test_awkward_geometry(name, solid):
     scene = new_scene([("ground", shapes.ground(1.0), 0.8), (name.replace(" ", "_"), solid(), 0.5)])
     stats = run_checked(scene, CALM, params(0.02, SOURCE_1M), name)
-    assert stats["deposited"] > 0.5 * stats["emitted"]
+    assert stats.deposited > 0.5 * stats.emitted
 
 
 @pytest.mark.parametrize("radius_in_voxels", [0.9, 20.0])
@@ -216,7 +216,7 @@ def test_many_small_updates_do_not_drift():
     radius = 0.03
     p = params(1200 * 4.0 / 3.0 * math.pi * radius**3, source, radius=radius, update_every=1)
     stats, gaps = run_checked(scene, CALM, p, "1000 updates", defer=True, trace=True)
-    assert stats["updates"] >= 1000
+    assert stats.updates >= 1000
     spacing = voxel
     n = int(1.8 / spacing)
     depth = np.asarray(scene.depth_raster((-0.9, -0.9), spacing, n, n))
@@ -231,7 +231,7 @@ def test_many_small_updates_do_not_drift():
     far = nearest > 0.15
     assert far.sum() > 0.2 * far.size  # the test still looks at a good part of the raster (27 %)
     assert np.abs(depth[far]).max() < 0.5 * voxel
-    assert depth.sum() * spacing**2 == pytest.approx(stats["deposited"], rel=0.05)
+    assert depth.sum() * spacing**2 == pytest.approx(stats.deposited, rel=0.05)
     report_gaps("1000 updates", gaps)
 
 
@@ -244,7 +244,7 @@ def test_a_million_packages_in_one_stage():
     source = ((-5.0, -5.0, 0.5), (10.0, 0.0, 0.0), (0.0, 10.0, 0.0))
     p = params(1.0e6 * 4.0 / 3.0 * math.pi * radius**3, source, radius=radius, update_every=2000)
     stats = run_checked(scene, CALM, p, "1e6 packages")
-    assert stats["packages"] >= 1_000_000
+    assert stats.packages >= 1_000_000
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=list(HealthCheck))

@@ -1,4 +1,4 @@
-// Python bindings of the snowflake system (snow_core/flakes.h), hooked into module.cpp.
+// Python bindings of the snowflake system (snow_core/flakes.h).
 #include "snow_core/flakes.h"
 
 #include <nanobind/nanobind.h>
@@ -15,32 +15,23 @@
 #include <string>
 #include <vector>
 
+#include "bind.h"
+#include "numpy.h"
 #include "snow_core/physics.h"
 #include "snow_core/scene.h"
 
-namespace nb = nanobind;
+namespace snow::py {
+
 using namespace nb::literals;
-using snow::FlakeSystem;
-using snow::Vec3d;
 
 namespace {
 
-template <typename T>
-nb::ndarray<nb::numpy, T> owned(std::vector<T>&& v, std::initializer_list<size_t> shape) {
-  auto* heap = new std::vector<T>(std::move(v));
-  nb::capsule owner(heap, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
-  return nb::ndarray<nb::numpy, T>(heap->data(), shape.size(), shape.begin(), owner);
-}
-
 template <typename F>
 nb::ndarray<nb::numpy, double> perFlake3(const FlakeSystem& s, F get) {
-  const auto& fl = s.flakes();
-  std::vector<double> out(3 * fl.size());
-  for (size_t i = 0; i < fl.size(); ++i) {
-    const Vec3d v = get(fl[i]);
-    for (int a = 0; a < 3; ++a) out[3 * i + a] = v[a];
-  }
-  return owned(std::move(out), {fl.size(), 3});
+  std::vector<Vec3d> out;
+  out.reserve(s.size());
+  for (const Flake& f : s.flakes()) out.push_back(get(f));
+  return toNumpy(out);
 }
 
 template <typename F>
@@ -48,12 +39,12 @@ nb::ndarray<nb::numpy, double> perFlake(const FlakeSystem& s, F get) {
   const auto& fl = s.flakes();
   std::vector<double> out(fl.size());
   for (size_t i = 0; i < fl.size(); ++i) out[i] = get(fl[i]);
-  return owned(std::move(out), {fl.size()});
+  return toNumpy(std::move(out), {fl.size()});
 }
 
 // A Scene's snow level sets reach the flake system through a Scene::save file: the flakes
 // keep their own copy of the frozen snow, independent of the scene's lifetime.
-FlakeSystem fromScene(const snow::Scene& scene, const snow::FlakeParams& p, size_t count,
+FlakeSystem fromScene(const Scene& scene, const FlakeParams& p, size_t count,
                       uint64_t seed) {
   static std::atomic<uint64_t> serial{0};
   const std::filesystem::path path =
@@ -73,11 +64,11 @@ FlakeSystem fromScene(const snow::Scene& scene, const snow::FlakeParams& p, size
 }  // namespace
 
 void bindFlakes(nb::module_& m) {
-  m.def("is_dry_snow", &snow::isDrySnow, "temperature_c"_a,
+  m.def("is_dry_snow", &isDrySnow, "temperature_c"_a,
         "True below -1 C: dry snow (C_dry of eq. 3.2, u_max in [0.5, 1.5], 10 triangles per "
         "flake-mesh layer); wet from -1 C up.");
 
-  using P = snow::FlakeParams;
+  using P = FlakeParams;
   nb::class_<P>(m, "FlakeParams",
                 "Parameters of a snowflake animation; every attribute has a default.")
       .def(nb::init<>())
@@ -121,10 +112,10 @@ void bindFlakes(nb::module_& m) {
       "        flakes.positions, flakes.orientations, flakes.scales, flakes.template_ids\n")
       .def(
           "__init__",
-          [](FlakeSystem* self, nb::object source, const snow::FlakeParams& p, size_t count,
+          [](FlakeSystem* self, nb::object source, const FlakeParams& p, size_t count,
              uint64_t seed) {
-            if (nb::isinstance<snow::Scene>(source)) {
-              const snow::Scene& scene = nb::cast<const snow::Scene&>(source);
+            if (nb::isinstance<Scene>(source)) {
+              const Scene& scene = nb::cast<const Scene&>(source);
               nb::gil_scoped_release r;
               new (self) FlakeSystem(fromScene(scene, p, count, seed));
               return;
@@ -140,7 +131,7 @@ void bindFlakes(nb::module_& m) {
           "rectangle, or spread below it with params.prefill.")
       .def(
           "step_frame",
-          [](FlakeSystem& s, const snow::Wind& wind, double dt) {
+          [](FlakeSystem& s, const Wind& wind, double dt) {
             nb::gil_scoped_release r;
             s.stepFrame(wind, dt);
           },
@@ -149,40 +140,35 @@ void bindFlakes(nb::module_& m) {
           "Wind each frame for a transient field). TBB-parallel, independent of thread count.")
       .def(
           "sample_phi",
-          [](const FlakeSystem& s,
-             nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu> pts) {
-            if (pts.shape(1) != 3) throw std::invalid_argument("points must have shape (N, 3)");
-            std::vector<Vec3d> p(pts.shape(0));
-            for (size_t i = 0; i < p.size(); ++i)
-              p[i] = Vec3d(pts.data()[3 * i], pts.data()[3 * i + 1], pts.data()[3 * i + 2]);
-            auto v = s.samplePhi(p);
+          [](const FlakeSystem& s, const Points& pts) {
+            auto v = s.samplePhi(points3(pts, "points"));
             const size_t n = v.size();
-            return owned(std::move(v), {n});
+            return toNumpy(std::move(v), {n});
           },
           "points"_a, "Union snow level set the flakes collide with (trilinear) at points (N,3).")
       .def_prop_ro("count", &FlakeSystem::size)
       .def_prop_ro(
           "positions",
           [](const FlakeSystem& s) {
-            return perFlake3(s, [](const snow::Flake& f) { return f.f.x; });
+            return perFlake3(s, [](const Flake& f) { return f.f.x; });
           },
           nb::rv_policy::move, "(N,3) float64 [m]")
       .def_prop_ro(
           "velocities",
           [](const FlakeSystem& s) {
-            return perFlake3(s, [](const snow::Flake& f) { return f.f.u; });
+            return perFlake3(s, [](const Flake& f) { return f.f.u; });
           },
           nb::rv_policy::move, "(N,3) flake velocity u_snowflake (without the lift velocity) [m/s]")
       .def_prop_ro(
           "axes",
           [](const FlakeSystem& s) {
-            return perFlake3(s, [](const snow::Flake& f) { return f.axis; });
+            return perFlake3(s, [](const Flake& f) { return f.axis; });
           },
           nb::rv_policy::move, "(N,3) unit rotation axes")
       .def_prop_ro(
           "angles",
           [](const FlakeSystem& s) {
-            return perFlake(s, [](const snow::Flake& f) { return f.f.angle; });
+            return perFlake(s, [](const Flake& f) { return f.f.angle; });
           },
           nb::rv_policy::move, "(N,) rotation angle theta of eq. 3.10 [rad]")
       .def_prop_ro(
@@ -193,40 +179,40 @@ void bindFlakes(nb::module_& m) {
               const auto q = s.orientation(i);
               for (int a = 0; a < 4; ++a) out[4 * i + a] = q[a];
             }
-            return owned(std::move(out), {s.size(), 4});
+            return toNumpy(std::move(out), {s.size(), 4});
           },
           nb::rv_policy::move, "(N,4) unit quaternions (w, x, y, z): angle about axis")
       .def_prop_ro(
           "radii",
           [](const FlakeSystem& s) {
-            return perFlake(s, [](const snow::Flake& f) { return f.radius; });
+            return perFlake(s, [](const Flake& f) { return f.radius; });
           },
           nb::rv_policy::move, "(N,) flake radius [m] (eq. 3.1 with spread)")
       .def_prop_ro(
           "scales",
           [](const FlakeSystem& s) {
             const double r = s.meanRadius();
-            return perFlake(s, [r](const snow::Flake& f) { return f.radius / r; });
+            return perFlake(s, [r](const Flake& f) { return f.radius / r; });
           },
           nb::rv_policy::move,
           "(N,) radius / mean_radius: the scale of a template mesh of the mean radius")
       .def_prop_ro(
           "densities",
           [](const FlakeSystem& s) {
-            return perFlake(s, [](const snow::Flake& f) { return f.density; });
+            return perFlake(s, [](const Flake& f) { return f.density; });
           },
           nb::rv_policy::move, "(N,) flake density [kg/m^3] (eq. 3.2 with the flake's radius)")
       .def_prop_ro(
           "u_max",
           [](const FlakeSystem& s) {
-            return perFlake(s, [](const snow::Flake& f) { return f.f.uMax; });
+            return perFlake(s, [](const Flake& f) { return f.f.uMax; });
           },
           nb::rv_policy::move, "(N,) terminal-velocity parameter u_max of eq. 3.5 [m/s]")
       .def_prop_ro(
           "terminal_speeds",
           [](const FlakeSystem& s) {
-            snow::MotionModel m = s.model();
-            return perFlake(s, [&m](const snow::Flake& f) {
+            MotionModel m = s.model();
+            return perFlake(s, [&m](const Flake& f) {
               m.snowDensity = f.density;
               return m.terminalSpeed(f.f.uMax);
             });
@@ -238,7 +224,7 @@ void bindFlakes(nb::module_& m) {
             const auto& fl = s.flakes();
             std::vector<int32_t> out(fl.size());
             for (size_t i = 0; i < fl.size(); ++i) out[i] = int32_t(fl[i].templateId);
-            return owned(std::move(out), {fl.size()});
+            return toNumpy(std::move(out), {fl.size()});
           },
           nb::rv_policy::move, "(N,) int32 template mesh index")
       .def_prop_ro("mean_radius", &FlakeSystem::meanRadius, "eq. 3.1 radius [m]")
@@ -282,3 +268,5 @@ void bindFlakes(nb::module_& m) {
           "frames, hits (reached the snow), left (the domain), respawned, stalled, steps "
           "(movement-model steps), time [s]");
 }
+
+}  // namespace snow::py

@@ -1,6 +1,6 @@
-// Wind erosion of the snow-only material (issue 8): lower the snow level sets by a depth field
-// given at scattered surface points, never into the solid; measure the loss on the grid and
-// hand it back as packages to re-entrain. See erosion.h.
+// Wind erosion of the snow-only material: lower the snow level sets by a depth field given at
+// scattered surface points, never into the solid; measure the loss on the grid and hand it
+// back as packages to re-entrain. See erosion.h.
 #include "snow_core/erosion.h"
 
 #include <algorithm>
@@ -14,10 +14,10 @@
 
 namespace snow {
 
-/// Friend of Scene: the erosion passes over the objects' grids.
+/// The erosion's passes over the objects' grids.
 class Eroder {
  public:
-  Eroder(Scene& s, const ErosionParams& p) : s_(s), p_(p), dx_(s.dx_) {}
+  Eroder(Scene& s, const ErosionParams& p) : s_(s), p_(p), dx_(s.voxelSize()) {}
   ErosionResult run(const std::vector<Vec3d>& points, const std::vector<double>& depths);
 
  private:
@@ -30,11 +30,20 @@ class Eroder {
   /// Set voxel @a c of object @a o to @a v (band state kept valid); book the loss.
   void write(size_t o, const Coord& c, float v);
   void sweep(size_t o, const std::vector<Coord>& candidates);
+  /// The Shepard-averaged depth on the voxels in reach of the points that erode (@a region).
+  void depthField(const std::vector<Vec3d>& points, const std::vector<double>& depths,
+                  double radius, double maxDepth, std::vector<Coord>& region,
+                  std::vector<double>& remaining) const;
+  /// Lower every object's snow by @a remaining over @a region, a voxel a pass.
+  void lower(const std::vector<Coord>& region, std::vector<double>& remaining);
+  /// The packages that carry out.volume, from the bins' losses.
+  void release(ErosionResult& out) const;
 
   Scene& s_;
   const ErosionParams& p_;
   double dx_, w_ = 0, binSize_ = 0;
-  std::vector<FloatGrid::Accessor> snow_, solid_;
+  std::vector<FloatGrid::Accessor> snow_;
+  std::vector<FloatGrid::ConstAccessor> solid_;
   std::map<Coord, Bin> bins_;
   double loss_ = 0;
   uint64_t written_ = 0;
@@ -148,29 +157,37 @@ ErosionResult Eroder::run(const std::vector<Vec3d>& points, const std::vector<do
       throw std::invalid_argument(
           "erode: radius, release_height, package_volume, bin_size "
           "must be finite and >= 0");
-  if (s_.objects_.empty()) throw std::invalid_argument("erode: the scene has no objects");
+  if (s_.objectCount() == 0) throw std::invalid_argument("erode: the scene has no objects");
   if (out.maxDepth <= 0.0) return out;
 
-  w_ = s_.objects_[0].snow->background();
-  const double step = dx_;  // at most one voxel per pass keeps the shifted band valid
+  w_ = s_.snow(0).background();
   // The kernel must reach the new inner edge of the band below each point.
   const double radius = std::max(p_.radius > 0.0 ? p_.radius : 2.0 * dx_, w_ + 2.0 * dx_);
   binSize_ = p_.binSize > 0.0 ? p_.binSize : 2.0 * radius;
-  const double release = p_.releaseHeight > 0.0 ? p_.releaseHeight : w_ + dx_;
-  const double pkgVolume =
-      p_.packageVolume > 0.0 ? p_.packageVolume : 4.0 / 3.0 * 3.14159265358979323846 * 1e-3;
-  for (auto& o : s_.objects_) {
-    snow_.emplace_back(o.snow->tree());
-    solid_.emplace_back(o.solid->tree());
+  for (size_t o = 0; o < s_.objectCount(); ++o) {
+    snow_.emplace_back(s_.snow(o).tree());
+    solid_.emplace_back(s_.solid(o).tree());
   }
+  std::vector<Coord> region;
+  std::vector<double> remaining;
+  depthField(points, depths, radius, out.maxDepth, region, remaining);
+  lower(region, remaining);
+  out.volume = std::max(0.0, loss_);
+  out.voxels = written_;
+  if (out.volume > 0.0) release(out);
+  return out;
+}
 
+void Eroder::depthField(const std::vector<Vec3d>& points, const std::vector<double>& depths,
+                        double radius, double maxDepth, std::vector<Coord>& region,
+                        std::vector<double>& remaining) const {
   // Depth field: Shepard average of the point depths, kernel (1 - r^2/R^2)^2, on the voxels
   // within R of a point that erodes; points that do not erode still weigh in there.
   openvdb::DoubleGrid sumWD(0.0), sumW(0.0);
   auto accWD = sumWD.getAccessor();
   auto accW = sumW.getAccessor();
   // Vertically the kernel reaches maxDepth further, so the region follows the surface down.
-  const double radiusZ = radius + out.maxDepth;
+  const double radiusZ = radius + maxDepth;
   const int reach = int(std::ceil(radius / dx_)), reachZ = int(std::ceil(radiusZ / dx_));
   for (int positive = 1; positive >= 0; --positive)
     for (size_t i = 0; i < points.size(); ++i) {
@@ -193,8 +210,6 @@ ErosionResult Eroder::run(const std::vector<Vec3d>& points, const std::vector<do
             accWD.setValue(c, accWD.getValue(c) + wk * depths[i]);
           }
     }
-  std::vector<Coord> region;
-  std::vector<double> remaining;
   for (auto it = sumW.cbeginValueOn(); it; ++it) {
     const double d = accWD.getValue(it.getCoord()) / *it;
     if (d > 1e-9) {
@@ -202,8 +217,11 @@ ErosionResult Eroder::run(const std::vector<Vec3d>& points, const std::vector<do
       remaining.push_back(d);
     }
   }
+}
 
+void Eroder::lower(const std::vector<Coord>& region, std::vector<double>& remaining) {
   // Passes of at most one voxel: phi <- min(phi + step, phi_solid), then the local sweep.
+  const double step = dx_;  // at most one voxel per pass keeps the shifted band valid
   const float w = float(w_);
   std::vector<Coord> changed;
   for (bool more = true; more;) {
@@ -214,7 +232,7 @@ ErosionResult Eroder::run(const std::vector<Vec3d>& points, const std::vector<do
       remaining[n] -= steps[n];
       if (remaining[n] > 1e-12) more = true;
     }
-    for (size_t o = 0; o < s_.objects_.size(); ++o) {
+    for (size_t o = 0; o < s_.objectCount(); ++o) {
       changed.clear();
       // The deposited snow is not an exact distance near its surface (|grad phi| < 1 where
       // deposits met): shift by step |grad phi| so the surface moves by step along its normal.
@@ -246,17 +264,19 @@ ErosionResult Eroder::run(const std::vector<Vec3d>& points, const std::vector<do
       sweep(o, changed);
     }
   }
+}
 
+void Eroder::release(ErosionResult& out) const {
   // Packages: the loss of each bin, released above the new surface at its centroid.
-  out.volume = std::max(0.0, loss_);
-  out.voxels = written_;
-  if (out.volume <= 0.0) return out;
+  const double height = p_.releaseHeight > 0.0 ? p_.releaseHeight : w_ + dx_;
+  const double pkgVolume =
+      p_.packageVolume > 0.0 ? p_.packageVolume : 4.0 / 3.0 * 3.14159265358979323846 * 1e-3;
   double positive = 0.0;
   for (const auto& kv : bins_)
     if (kv.second.loss > 0.0) positive += kv.second.loss;
   const double scale = out.volume / positive;
   std::vector<const FloatGrid*> grids;
-  for (const auto& o : s_.objects_) grids.push_back(o.snow.get());
+  for (size_t o = 0; o < s_.objectCount(); ++o) grids.push_back(&s_.snow(o));
   UnionField field(grids, dx_);
   double pooled = 0.0;
   Vec3d pooledAt(0.0);
@@ -269,7 +289,7 @@ ErosionResult Eroder::run(const std::vector<Vec3d>& points, const std::vector<do
     const double phi = field.phi(x);
     Vec3d n = field.grad(x);
     n = n.length() > 0.2 ? n.unitSafe() : Vec3d(0.0, 0.0, 1.0);
-    x += n * (release - phi);
+    x += n * (height - phi);
     if (v < 0.01 * pkgVolume) {  // crumbs travel with the largest bin
       pooled += v;
       continue;
@@ -284,28 +304,26 @@ ErosionResult Eroder::run(const std::vector<Vec3d>& points, const std::vector<do
       out.volumes.push_back(v / count);
     }
   }
-  if (pooled > 0.0) {
-    if (out.positions.empty()) {
-      // Only crumbs: one package at the centroid of all the loss.
-      Vec3d sum(0.0);
-      double l = 0.0;
-      for (const auto& kv : bins_)
-        if (kv.second.loss > 0.0) {
-          sum += kv.second.weighted;
-          l += kv.second.loss;
-        }
-      Vec3d x = sum / l;
-      Vec3d n = field.grad(x);
-      n = n.length() > 0.2 ? n.unitSafe() : Vec3d(0.0, 0.0, 1.0);
-      x += n * (release - field.phi(x));
-      out.positions.push_back(x);
-      out.volumes.push_back(pooled);
-    } else {
-      out.positions.push_back(pooledAt);
-      out.volumes.push_back(pooled);
-    }
+  if (pooled <= 0.0) return;
+  if (!out.positions.empty()) {
+    out.positions.push_back(pooledAt);
+    out.volumes.push_back(pooled);
+    return;
   }
-  return out;
+  // Only crumbs: one package at the centroid of all the loss.
+  Vec3d sum(0.0);
+  double l = 0.0;
+  for (const auto& kv : bins_)
+    if (kv.second.loss > 0.0) {
+      sum += kv.second.weighted;
+      l += kv.second.loss;
+    }
+  Vec3d x = sum / l;
+  Vec3d n = field.grad(x);
+  n = n.length() > 0.2 ? n.unitSafe() : Vec3d(0.0, 0.0, 1.0);
+  x += n * (height - field.phi(x));
+  out.positions.push_back(x);
+  out.volumes.push_back(pooled);
 }
 
 double validateEntrainment(const StageParams& p) {

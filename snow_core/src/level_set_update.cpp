@@ -1,3 +1,5 @@
+// Local growth of the snow level sets by buffered deposits. See level_set_update.h; the
+// angle-of-repose relaxation is in level_set_relax.cpp.
 #include "snow_core/level_set_update.h"
 
 #include <tbb/blocked_range.h>
@@ -29,13 +31,6 @@ double godunov(double a[3], double h) {
   return d;
 }
 
-constexpr double kPiLs = 3.14159265358979323846;
-
-struct CoordHash {
-  size_t operator()(const Coord& c) const {
-    return size_t(c.x()) * 73856093u ^ size_t(c.y()) * 19349663u ^ size_t(c.z()) * 83492791u;
-  }
-};
 }  // namespace
 
 LocalLevelSetUpdater::LocalLevelSetUpdater(const std::vector<FloatGrid*>& snow, double voxelSize,
@@ -257,153 +252,6 @@ double LocalLevelSetUpdater::renormalize() {
     ch.clear();
   }
   return delta * dx_ * dx_ * dx_;
-}
-
-}  // namespace snow
-
-namespace snow {
-
-std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::relax(
-    const std::vector<const FloatGrid*>& solids, const Vec3d& down, double alphaRad,
-    double triggerRad, double height, double cell) {
-  std::vector<Removal> out;
-  std::sort(recent_.begin(), recent_.end());
-  recent_.erase(std::unique(recent_.begin(), recent_.end()), recent_.end());
-  if (recent_.empty() || solids.size() != grids_.size()) {
-    recent_.clear();
-    return out;
-  }
-  const Vec3d up = -down.unitSafe();
-  const double tanA = std::tan(alphaRad), cosT = std::cos(alphaRad + triggerRad);
-  auto uni = [&](const Coord& c) { return others(acc_.size(), c); };
-  // Seeds: interface voxels facing up, steeper than the bound (central-difference normal, the
-  // one the collision test and the slope measure read).
-  std::vector<Coord> seeds;
-  for (const Coord& c : recent_) {
-    if (!(std::fabs(uni(c)) < dx_)) continue;
-    const Vec3d g(uni(c.offsetBy(1, 0, 0)) - uni(c.offsetBy(-1, 0, 0)),
-                  uni(c.offsetBy(0, 1, 0)) - uni(c.offsetBy(0, -1, 0)),
-                  uni(c.offsetBy(0, 0, 1)) - uni(c.offsetBy(0, 0, -1)));
-    const double gl = g.length();
-    if (!(gl > 1e-9)) continue;
-    const double nu = g.dot(up) / gl;
-    if (nu > 0.0 && nu < cosT) seeds.push_back(c);
-  }
-  recent_.clear();
-  if (seeds.empty()) return out;
-  // The cone beneath a point: its axis and rings every voxel down, points half a voxel apart.
-  Vec3d e1, e2;
-  planeBasis(up, e1, e2);
-  std::vector<Vec3d> cone;
-  const int rings = std::max(1, int(std::ceil(height / dx_ - 1e-9)));
-  for (int j = 1; j <= rings; ++j) {
-    const double t = height * j / rings, r = t / tanA;
-    cone.push_back(-up * t);
-    const int m = std::max(6, int(std::ceil(2.0 * kPiLs * r / (0.5 * dx_))));
-    for (int q = 0; q < m; ++q) {
-      const double a = 2.0 * kPiLs * q / m;
-      cone.push_back(-up * t + (e1 * std::cos(a) + e2 * std::sin(a)) * r);
-    }
-  }
-  // Where the erosion can act for a seed q: the points p whose cone reaches q, the up-pointing
-  // cone above q (one voxel of margin).
-  std::vector<Coord> reach;
-  {
-    const int n = rings + 2;
-    for (int i = -n; i <= n; ++i)
-      for (int j = -n; j <= n; ++j)
-        for (int k = -n; k <= n; ++k) {
-          const Vec3d o = Vec3d(i, j, k) * dx_;
-          const double t = o.dot(up);
-          if (t < -1.5 * dx_ || t > height + 1.5 * dx_) continue;
-          const double rho = (o - up * t).length();
-          if (rho > std::max(0.0, t) / tanA + 1.5 * dx_) continue;
-          reach.emplace_back(i, j, k);
-        }
-  }
-  std::vector<Coord> eval;
-  eval.reserve(seeds.size() * reach.size());
-  for (const Coord& q : seeds)
-    for (const Coord& o : reach) eval.push_back(q + o);
-  std::sort(eval.begin(), eval.end());
-  eval.erase(std::unique(eval.begin(), eval.end()), eval.end());
-  // Read the frozen field, then write.
-  std::vector<const FloatGrid*> cgrids(grids_.begin(), grids_.end());
-  const float w = float(w_);
-  struct Change {
-    Coord ijk;
-    float value;
-  };
-  // Each voxel reads the frozen field only: in parallel, one accessor set per task.
-  std::vector<float> eroded(eval.size(), std::numeric_limits<float>::quiet_NaN());
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, eval.size(), 64),
-                    [&](const tbb::blocked_range<size_t>& r) {
-                      UnionField f(cgrids, dx_);
-                      for (size_t n = r.begin(); n < r.end(); ++n) {
-                        const Coord& c = eval[n];
-                        const float u0 = f.voxel(c);
-                        if (!(u0 > -w) || !(u0 < w)) continue;
-                        const Vec3d p(c.x() * dx_, c.y() * dx_, c.z() * dx_);
-                        double m = u0;
-                        for (const Vec3d& k : cone) m = std::max(m, f.phi(p + k));
-                        if (m > double(u0) + 1e-6 * dx_) eroded[n] = float(std::min(m, w_));
-                      }
-                    });
-  std::vector<Change> changes;
-  for (size_t n = 0; n < eval.size(); ++n)
-    if (!std::isnan(eroded[n])) changes.push_back({eval[n], eroded[n]});
-  if (changes.empty()) return out;
-  std::vector<FloatGrid::ConstAccessor> sacc;
-  for (const FloatGrid* g : solids) sacc.emplace_back(g->tree());
-  struct Cell {
-    double volume = 0;
-    Vec3d sum{0.0};
-  };
-  std::unordered_map<Coord, Cell, CoordHash> cells;
-  for (const Change& ch : changes) {
-    const float before = uni(ch.ijk);
-    for (size_t g = 0; g < acc_.size(); ++g) {
-      const float old = acc_[g].getValue(ch.ijk);
-      // Never below the solid: the snow grid is snow union solid.
-      const float nv = std::max(old, std::min(ch.value, sacc[g].getValue(ch.ijk)));
-      if (!(nv > old)) continue;
-      if (nv >= w)
-        acc_[g].setValueOff(ch.ijk, w);
-      else
-        acc_[g].setValueOn(ch.ijk, nv);
-    }
-    const double lost = (heaviside(before) - heaviside(uni(ch.ijk))) * dx_ * dx_ * dx_;
-    if (!(lost > 0.0)) continue;
-    const Vec3d p(ch.ijk.x() * dx_, ch.ijk.y() * dx_, ch.ijk.z() * dx_);
-    const Coord key(int(std::floor(p.x() / cell)), int(std::floor(p.y() / cell)),
-                    int(std::floor(p.z() / cell)));
-    Cell& cl = cells[key];
-    cl.volume += lost;
-    cl.sum += p * lost;
-  }
-  UnionField after(cgrids, dx_);
-  for (const auto& kv : cells) {
-    Removal r;
-    r.volume = kv.second.volume;
-    r.at = kv.second.sum / kv.second.volume;
-    // Onto the new surface (the removed snow's centroid may lie voxels above it).
-    for (int it = 0; it < 3; ++it) {
-      const Vec3d g = after.grad(r.at);
-      const double gl2 = g.lengthSqr();
-      if (!(gl2 > 0.04)) break;
-      r.at -= g * (after.phi(r.at) / gl2);
-    }
-    const Vec3d g = after.grad(r.at);
-    r.normal = g.length() > 1e-6 ? g.unitSafe() : up;
-    out.push_back(r);
-  }
-  // Deterministic order (the map's is not).
-  std::sort(out.begin(), out.end(), [](const Removal& a, const Removal& b) {
-    for (int i = 0; i < 3; ++i)
-      if (a.at[i] != b.at[i]) return a.at[i] < b.at[i];
-    return a.volume < b.volume;
-  });
-  return out;
 }
 
 }  // namespace snow

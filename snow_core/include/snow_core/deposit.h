@@ -1,8 +1,10 @@
 #pragma once
 /// @file deposit.h
-/// @brief Stable deposition (Hinks 2006 §3.5.1-3.5.2 with DESIGN.md's readings): the
-/// valid-collision test, the h = min(h_max, h_vc) height, the eps shift of the collision
-/// plane (eq. 3.24) and the exact signed distance of the deposited f_c solid.
+/// @brief Stable deposition (Hinks 2006 §3.5.1-3.5.2): the valid-collision test, the
+/// h = min(h_max, h_vc) height, the eps shift of the collision plane (eq. 3.24, read as
+/// max(0, phi(p) - d_p) over the grid points p below the plane) and the exact signed distance
+/// of the deposited f_c solid. The collision radius x1 is the package radius (the text's
+/// "x0 = r" is a typo).
 
 #include <algorithm>
 #include <cmath>

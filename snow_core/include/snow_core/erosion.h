@@ -1,6 +1,6 @@
 #pragma once
 /// @file erosion.h
-/// @brief Wind erosion of the snow-only material (issue 8, Hinks 2006 §5 "redistribution"):
+/// @brief Wind erosion of the snow-only material (Hinks 2006 §5 "redistribution"):
 /// a local level-set operation that lowers the snow surface by a depth field and returns
 /// the eroded volume as packages to re-entrain into the wind.
 /// @details Depths are given at scattered surface points (CFD wall faces). On the voxels of
@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "snow_core/scene.h"
+#include "snow_core/stage_params.h"
 
 namespace snow {
 

@@ -1,7 +1,7 @@
 #pragma once
 /// @file field.h
 /// @brief Read-only view of the union (minimum) of several narrow-band level sets on one
-/// transform: what collisions and sliding see (DESIGN.md: the union over all objects).
+/// transform: what collisions and sliding see (the union over all objects of their snow).
 /// @details One instance per thread: it owns value accessors, which are not thread-safe.
 /// Requires every grid to use the same uniform linear transform with voxel centres at
 /// integer multiples of the voxel size (Scene guarantees it).
@@ -16,6 +16,13 @@ namespace snow {
 using openvdb::Coord;
 using openvdb::FloatGrid;
 using Vec3d = openvdb::math::Vec3d;
+
+/// Hash of a voxel coordinate, for unordered containers of voxels.
+struct CoordHash {
+  size_t operator()(const Coord& c) const {
+    return size_t(c.x()) * 73856093u ^ size_t(c.y()) * 19349663u ^ size_t(c.z()) * 83492791u;
+  }
+};
 
 class UnionField {
  public:

@@ -4,7 +4,7 @@
 /// of flakes advanced frame by frame through a (possibly new each frame) wind, over a frozen
 /// snow scene. Flakes deposit nothing.
 /// @details Every flake is a snow::Flyer moved by the one movement model of motion.h
-/// (flightTimeStep + flightStep, eq. 3.3-3.10 with DESIGN.md's corrections), with its own
+/// (flightTimeStep + flightStep, eq. 3.3-3.10 as corrected there), with its own
 /// radius r = r(T) (1 + s), s uniform in [-spread, spread] around the eq. 3.1 mean, and its own
 /// density rho = C / r (eq. 3.2, C_dry below -1 C, C_wet from -1 C up). It rotates by
 /// theta += omega dt (eq. 3.10) about a random axis, and carries a template mesh index.

@@ -1,8 +1,9 @@
 #pragma once
 /// @file level_set_update.h
-/// @brief Local growth of the snow level sets by buffered deposits (Hinks 2006 §3.5.3 done as
-/// DESIGN.md and §5 ask): each deposit writes min(phi, psi) only in its own voxels, with psi
-/// the exact signed distance of its f_c solid, and only the changed voxels are renormalised.
+/// @brief Local growth of the snow level sets by buffered deposits (Hinks 2006 §3.5.3 done
+/// locally, as the thesis' §5 proposes: its global propagation costs band points times
+/// collisions): each deposit writes min(phi, psi) only in its own voxels, with psi the exact
+/// signed distance of its f_c solid, and only the changed voxels are renormalised.
 /// @details Cost follows the snow added, never the size of the scene:
 ///  - the §3.5.3 propagation converges to the union of the surface with the f_c shapes;
 ///    writing that union directly is equivalent. Outside the union, min of exact distances is
@@ -79,7 +80,21 @@ class LocalLevelSetUpdater {
     float old;
     bool on;
   };
+  /// A voxel of relax() and the eroded value it gets.
+  struct Change {
+    Coord ijk;
+    float value;
+  };
   double write(const Deposit& d, std::vector<Rec>& recs, std::vector<Coord>& touched);
+  /// relax(): the recent interface voxels facing @a up steeper than acos(@a cosT).
+  std::vector<Coord> steepVoxels(const Vec3d& up, double cosT);
+  /// relax(): max of phi over @a cone at each of @a voxels, where it exceeds phi.
+  std::vector<Change> coneErosion(const std::vector<Coord>& voxels,
+                                  const std::vector<Vec3d>& cone) const;
+  /// relax(): write @a changes, never below @a solids, and group the loss in cells of @a cell.
+  std::vector<Removal> writeErosion(const std::vector<Change>& changes,
+                                    const std::vector<const FloatGrid*>& solids, const Vec3d& up,
+                                    double cell);
   void keep(size_t object, const std::vector<Rec>& recs, const std::vector<Coord>& touched);
   void undo(size_t object, const std::vector<Rec>& recs);
   float others(size_t object, const Coord& ijk);

@@ -1,7 +1,9 @@
 #pragma once
 /// @file motion.h
 /// @brief The one movement model for snow packages and snowflakes (Hinks 2006 eq. 3.3-3.10,
-/// eq. 3.17-3.18), with the corrections of DESIGN.md.
+/// eq. 3.17-3.18), with the thesis' gaps closed: eq. 3.18 alone does not keep the drag term
+/// stable, eq. 3.2 takes the flake radius (never the package radius), and the lift circle lies
+/// in the plane normal to gravity.
 /// @details Per unit mass the forces are
 ///   F_down/m = (1 - rho_air/rho_snow) g                      (eq. 3.3 + 3.4 = 3.7)
 ///   F_drag/m = k |w| w,  w = u_wind - u,  k = |g| / u_max^2   (eq. 3.5)

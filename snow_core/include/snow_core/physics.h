@@ -1,9 +1,10 @@
 #pragma once
 /// @file physics.h
-/// @brief Closed-form snow physics of Hinks (2006) ch. 3, with the corrections of DESIGN.md:
-/// angle of repose (eq. 3.19, |T| in the second branch), flake radius and density
-/// (eq. 3.1-3.2) and the collision function f_c with its solid of revolution (eq. 3.20-3.23,
-/// the C1 quadratic P(x) of DESIGN.md).
+/// @brief Closed-form snow physics of Hinks (2006) ch. 3, with the thesis' typos corrected:
+/// angle of repose (eq. 3.19, |T| in the second branch, so both branches meet at -8.5 C),
+/// flake radius and density (eq. 3.1-3.2) and the collision function f_c with its solid of
+/// revolution (eq. 3.20-3.23; eq. 3.21 is garbled in the text, so P(x) is the C1 quadratic
+/// that meets the line at x0 = C x1).
 
 namespace snow {
 

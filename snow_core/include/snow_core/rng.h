@@ -1,7 +1,7 @@
 #pragma once
 /// @file rng.h
 /// @brief Counter-seeded random streams: one independent stream per (seed, stage, package), so a
-/// run is reproducible for a seed whatever the thread count (DESIGN.md "Conventions").
+/// run is reproducible for a seed whatever the thread count.
 
 #include <cmath>
 #include <cstdint>

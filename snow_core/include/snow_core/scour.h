@@ -1,7 +1,7 @@
 #pragma once
 /// @file scour.h
 /// @brief How much of the snow landing on a wall sticks, from the friction velocity u* of the
-/// CFD wall faces and the threshold u*t (issue 8).
+/// CFD wall faces and the threshold u*t.
 /// @details The faces are scattered points (centre, size, u*). A surface point belongs to the
 /// nearest face centre (a Voronoi partition of the wall), and only within that face's size,
 /// so a point far from every face is never scoured (the coupler widens the sizes by how far
@@ -9,7 +9,7 @@
 /// - ScourLaw::kThreshold: 1 where u* <= u*t, 0 where u* > u*t;
 /// - ScourLaw::kTominaga: 1 - u*^2/u*t^2 where u* < u*t, else 0, the deposition flux
 ///   w_f phi (1 - u*^2/u*t^2) of Tominaga, Okaze & Mochida (2011) and driftScalarDyFoam.
-/// A landing package that does not stick saltates on (stage.cpp). Thread-safe reads.
+/// A landing package that does not stick saltates on (saltation.h). Thread-safe reads.
 
 #include <openvdb/math/Coord.h>
 #include <openvdb/math/Vec3.h>
