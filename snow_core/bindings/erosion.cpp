@@ -44,18 +44,17 @@ nb::dict erodeInPython(Scene& scene, const Points& points, const Values& depths,
 }  // namespace
 
 void bindErosion(nb::class_<Scene>& scene) {
-  scene.def(
-      "erode", &erodeInPython, "points"_a, "depths"_a, "radius"_a = 0.0, "release_height"_a = 0.0,
-      "package_volume"_a = 0.0, "bin_size"_a = 0.0,
-      "Wind erosion: lower the snow-only surface by depths (N,) [m] given at surface points "
-      "(N,3), never into a solid and only where snow exists. depths are spread to the voxels "
-      "by a Shepard average, kernel radius `radius` (default 2 voxels, at least the band + 2 "
-      "voxels). Returns a dict: volume (snow-only volume removed, measured on the grid "
-      "[m^3]), positions (M,3) and volumes (M,) of the packages that carry it, released "
-      "`release_height` above the new surface (default band + 1 voxel), at most "
-      "`package_volume` each, one group per `bin_size` cell; voxels (changed), max_depth. "
-      "Pass positions/volumes to StageParams.entrain_positions / entrain_volumes to "
-      "re-entrain them.");
+  scene.def("erode", &erodeInPython, "points"_a, "depths"_a, "radius"_a = 0.0,
+            "release_height"_a = 0.0, "package_volume"_a = 0.0, "bin_size"_a = 0.0,
+            "Wind erosion: lower the snow-only surface by depths (N,) [m] given at surface points "
+            "(N,3), never into a solid and only where snow exists. depths are spread to the voxels "
+            "by a Shepard average, kernel radius `radius` (default 2 voxels, at least the band + 2 "
+            "voxels). Returns a dict: volume (snow-only volume removed, measured on the grid "
+            "[m^3]), positions (M,3) and volumes (M,) of the packages that carry it, released "
+            "`release_height` above the new surface (default band + 1 voxel), at most "
+            "`package_volume` each, one group per `bin_size` cell; voxels (changed), max_depth. "
+            "Pass positions/volumes to StageParams.entrain_positions / entrain_volumes to "
+            "re-entrain them.");
 }
 
 }  // namespace snow::py

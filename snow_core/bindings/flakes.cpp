@@ -44,8 +44,7 @@ nb::ndarray<nb::numpy, double> perFlake(const FlakeSystem& s, F get) {
 
 // A Scene's snow level sets reach the flake system through a Scene::save file: the flakes
 // keep their own copy of the frozen snow, independent of the scene's lifetime.
-FlakeSystem fromScene(const Scene& scene, const FlakeParams& p, size_t count,
-                      uint64_t seed) {
+FlakeSystem fromScene(const Scene& scene, const FlakeParams& p, size_t count, uint64_t seed) {
   static std::atomic<uint64_t> serial{0};
   const std::filesystem::path path =
       std::filesystem::temp_directory_path() /
@@ -61,13 +60,7 @@ FlakeSystem fromScene(const Scene& scene, const FlakeParams& p, size_t count,
   }
 }
 
-}  // namespace
-
-void bindFlakes(nb::module_& m) {
-  m.def("is_dry_snow", &isDrySnow, "temperature_c"_a,
-        "True below -1 C: dry snow (C_dry of eq. 3.2, u_max in [0.5, 1.5], 10 triangles per "
-        "flake-mesh layer); wet from -1 C up.");
-
+void bindFlakeParams(nb::module_& m) {
   using P = FlakeParams;
   nb::class_<P>(m, "FlakeParams",
                 "Parameters of a snowflake animation; every attribute has a default.")
@@ -96,74 +89,22 @@ void bindFlakes(nb::module_& m) {
       .def_rw("threads", &P::threads, "0 = all cores")
       .def_rw("max_steps_per_frame", &P::maxStepsPerFrame)
       .def("validate", &P::validate, "Raise ValueError if a parameter is out of range.");
+}
 
-  nb::class_<FlakeSystem>(
-      m, "FlakeSystem",
-      "A constant number of falling snowflakes over a frozen snow scene (Hinks 2006 §3.4.1, "
-      "§4.4), moved by the same movement model as run_stage's snow packages. A flake that "
-      "reaches the union snow level set or leaves the domain is replaced by a new one on the "
-      "source rectangle; no flake position is ever inside the snow.\n\n"
-      "Example::\n\n"
-      "    p = sc.FlakeParams(); p.temperature = -3; p.source_origin = (-5, -5, 6)\n"
-      "    p.source_u = (10, 0, 0); p.source_v = (0, 10, 0)\n"
-      "    flakes = sc.FlakeSystem(scene, p, count=10000, seed=1)   # or a snow.vdb path\n"
-      "    for frame in range(300):\n"
-      "        flakes.step_frame(wind, 1 / 30)\n"
-      "        flakes.positions, flakes.orientations, flakes.scales, flakes.template_ids\n")
-      .def(
-          "__init__",
-          [](FlakeSystem* self, nb::object source, const FlakeParams& p, size_t count,
-             uint64_t seed) {
-            if (nb::isinstance<Scene>(source)) {
-              const Scene& scene = nb::cast<const Scene&>(source);
-              nb::gil_scoped_release r;
-              new (self) FlakeSystem(fromScene(scene, p, count, seed));
-              return;
-            }
-            const std::string path =
-                nb::cast<std::string>(nb::module_::import_("os").attr("fspath")(source));
-            nb::gil_scoped_release r;
-            new (self) FlakeSystem(FlakeSystem::fromFile(path, p, count, seed));
-          },
-          "source"_a, "params"_a, "count"_a, "seed"_a = 1,
-          "source: a Scene (its snow level sets are copied) or the path of a Scene.save file "
-          "(a stage's snow.vdb: every snow_<object> grid is used). Flakes start on the source "
-          "rectangle, or spread below it with params.prefill.")
-      .def(
-          "step_frame",
-          [](FlakeSystem& s, const Wind& wind, double dt) {
-            nb::gil_scoped_release r;
-            s.stepFrame(wind, dt);
-          },
-          "wind"_a, "dt_frame"_a,
-          "Advance every flake by dt_frame seconds in wind (held for the frame; pass a new "
-          "Wind each frame for a transient field). TBB-parallel, independent of thread count.")
-      .def(
-          "sample_phi",
-          [](const FlakeSystem& s, const Points& pts) {
-            auto v = s.samplePhi(points3(pts, "points"));
-            const size_t n = v.size();
-            return toNumpy(std::move(v), {n});
-          },
-          "points"_a, "Union snow level set the flakes collide with (trilinear) at points (N,3).")
-      .def_prop_ro("count", &FlakeSystem::size)
+/// The per-flake arrays and counters of a FlakeSystem, as read-only properties.
+void bindFlakeState(nb::class_<FlakeSystem>& cls) {
+  cls.def_prop_ro("count", &FlakeSystem::size)
       .def_prop_ro(
           "positions",
-          [](const FlakeSystem& s) {
-            return perFlake3(s, [](const Flake& f) { return f.f.x; });
-          },
+          [](const FlakeSystem& s) { return perFlake3(s, [](const Flake& f) { return f.f.x; }); },
           nb::rv_policy::move, "(N,3) float64 [m]")
       .def_prop_ro(
           "velocities",
-          [](const FlakeSystem& s) {
-            return perFlake3(s, [](const Flake& f) { return f.f.u; });
-          },
+          [](const FlakeSystem& s) { return perFlake3(s, [](const Flake& f) { return f.f.u; }); },
           nb::rv_policy::move, "(N,3) flake velocity u_snowflake (without the lift velocity) [m/s]")
       .def_prop_ro(
           "axes",
-          [](const FlakeSystem& s) {
-            return perFlake3(s, [](const Flake& f) { return f.axis; });
-          },
+          [](const FlakeSystem& s) { return perFlake3(s, [](const Flake& f) { return f.axis; }); },
           nb::rv_policy::move, "(N,3) unit rotation axes")
       .def_prop_ro(
           "angles",
@@ -184,9 +125,7 @@ void bindFlakes(nb::module_& m) {
           nb::rv_policy::move, "(N,4) unit quaternions (w, x, y, z): angle about axis")
       .def_prop_ro(
           "radii",
-          [](const FlakeSystem& s) {
-            return perFlake(s, [](const Flake& f) { return f.radius; });
-          },
+          [](const FlakeSystem& s) { return perFlake(s, [](const Flake& f) { return f.radius; }); },
           nb::rv_policy::move, "(N,) flake radius [m] (eq. 3.1 with spread)")
       .def_prop_ro(
           "scales",
@@ -204,9 +143,7 @@ void bindFlakes(nb::module_& m) {
           nb::rv_policy::move, "(N,) flake density [kg/m^3] (eq. 3.2 with the flake's radius)")
       .def_prop_ro(
           "u_max",
-          [](const FlakeSystem& s) {
-            return perFlake(s, [](const Flake& f) { return f.f.uMax; });
-          },
+          [](const FlakeSystem& s) { return perFlake(s, [](const Flake& f) { return f.f.uMax; }); },
           nb::rv_policy::move, "(N,) terminal-velocity parameter u_max of eq. 3.5 [m/s]")
       .def_prop_ro(
           "terminal_speeds",
@@ -267,6 +204,66 @@ void bindFlakes(nb::module_& m) {
           },
           "frames, hits (reached the snow), left (the domain), respawned, stalled, steps "
           "(movement-model steps), time [s]");
+}
+
+}  // namespace
+
+void bindFlakes(nb::module_& m) {
+  m.def("is_dry_snow", &isDrySnow, "temperature_c"_a,
+        "True below -1 C: dry snow (C_dry of eq. 3.2, u_max in [0.5, 1.5], 10 triangles per "
+        "flake-mesh layer); wet from -1 C up.");
+
+  bindFlakeParams(m);
+  nb::class_<FlakeSystem> cls(
+      m, "FlakeSystem",
+      "A constant number of falling snowflakes over a frozen snow scene (Hinks 2006 §3.4.1, "
+      "§4.4), moved by the same movement model as run_stage's snow packages. A flake that "
+      "reaches the union snow level set or leaves the domain is replaced by a new one on the "
+      "source rectangle; no flake position is ever inside the snow.\n\n"
+      "Example::\n\n"
+      "    p = sc.FlakeParams(); p.temperature = -3; p.source_origin = (-5, -5, 6)\n"
+      "    p.source_u = (10, 0, 0); p.source_v = (0, 10, 0)\n"
+      "    flakes = sc.FlakeSystem(scene, p, count=10000, seed=1)   # or a snow.vdb path\n"
+      "    for frame in range(300):\n"
+      "        flakes.step_frame(wind, 1 / 30)\n"
+      "        flakes.positions, flakes.orientations, flakes.scales, flakes.template_ids\n");
+  cls.def(
+         "__init__",
+         [](FlakeSystem* self, nb::object source, const FlakeParams& p, size_t count,
+            uint64_t seed) {
+           if (nb::isinstance<Scene>(source)) {
+             const Scene& scene = nb::cast<const Scene&>(source);
+             nb::gil_scoped_release r;
+             new (self) FlakeSystem(fromScene(scene, p, count, seed));
+             return;
+           }
+           const std::string path =
+               nb::cast<std::string>(nb::module_::import_("os").attr("fspath")(source));
+           nb::gil_scoped_release r;
+           new (self) FlakeSystem(FlakeSystem::fromFile(path, p, count, seed));
+         },
+         "source"_a, "params"_a, "count"_a, "seed"_a = 1,
+         "source: a Scene (its snow level sets are copied) or the path of a Scene.save file "
+         "(a stage's snow.vdb: every snow_<object> grid is used). Flakes start on the source "
+         "rectangle, or spread below it with params.prefill.")
+      .def(
+          "step_frame",
+          [](FlakeSystem& s, const Wind& wind, double dt) {
+            nb::gil_scoped_release r;
+            s.stepFrame(wind, dt);
+          },
+          "wind"_a, "dt_frame"_a,
+          "Advance every flake by dt_frame seconds in wind (held for the frame; pass a new "
+          "Wind each frame for a transient field). TBB-parallel, independent of thread count.")
+      .def(
+          "sample_phi",
+          [](const FlakeSystem& s, const Points& pts) {
+            auto v = s.samplePhi(points3(pts, "points"));
+            const size_t n = v.size();
+            return toNumpy(std::move(v), {n});
+          },
+          "points"_a, "Union snow level set the flakes collide with (trilinear) at points (N,3).");
+  bindFlakeState(cls);
 }
 
 }  // namespace snow::py

@@ -34,6 +34,87 @@ nb::tuple meshToNumpy(MeshData&& m) {
   return nb::make_tuple(toNumpy(std::move(p), {np, 3}), toNumpy(std::move(t), {nt, 3}));
 }
 
+/// Scene's measures of its snow and checks of its level sets.
+void bindMeasures(nb::class_<Scene>& scene) {
+  scene
+      .def("snow_volume", &Scene::snowVolume, nb::call_guard<nb::gil_scoped_release>(),
+           "Snow-only volume [m^3] (levelSetVolume of union snow minus union solid).")
+      .def(
+          "depth_raster",
+          [](const Scene& s, std::array<double, 2> o, double spacing, int nx, int ny) {
+            std::vector<double> d;
+            {
+              nb::gil_scoped_release r;
+              d = s.depthRaster(o[0], o[1], spacing, nx, ny);
+            }
+            return toNumpy(std::move(d), {size_t(nx), size_t(ny)});
+          },
+          "origin_xy"_a, "spacing"_a, "nx"_a, "ny"_a,
+          "Vertical thickness [m] of snow-only material per column at origin + spacing*(i,j), "
+          "summed over all intervals: float64 (nx, ny).")
+      .def("max_slope_deg", &Scene::maxSlopeDeg, nb::call_guard<nb::gil_scoped_release>(),
+           "99th area-weighted percentile of the snow slope [deg] over free-surface faces "
+           "(>= 2 voxels from every solid, facing up).")
+      .def("voxel_count", &Scene::voxelCount, "Active voxels of all snow grids.")
+      .def(
+          "bounds",
+          [](const Scene& s) {
+            Vec3d lo(0.0), hi(0.0);
+            if (!s.bounds(lo, hi)) throw std::invalid_argument("the scene has no objects");
+            return nb::make_tuple(nb::make_tuple(lo.x(), lo.y(), lo.z()),
+                                  nb::make_tuple(hi.x(), hi.y(), hi.z()));
+          },
+          "((xmin,ymin,zmin),(xmax,ymax,zmax)) of the union of snow and solid active voxels.")
+      .def(
+          "sample_phi",
+          [](const Scene& s, const Points& pts) {
+            auto v = s.samplePhi(points3(pts, "points"));
+            const size_t n = v.size();
+            return toNumpy(std::move(v), {n});
+          },
+          "points"_a, "Union snow level set (trilinear) at points (N,3).")
+      .def(
+          "sample_solid_phi",
+          [](const Scene& s, const Points& pts) {
+            auto v = s.sampleSolidPhi(points3(pts, "points"));
+            const size_t n = v.size();
+            return toNumpy(std::move(v), {n});
+          },
+          "points"_a, "Union solid level set (trilinear) at points (N,3).")
+      .def(
+          "eikonal_failures",
+          [](const Scene& s, bool redistanced) {
+            std::vector<std::pair<std::string, uint64_t>> r;
+            {
+              nb::gil_scoped_release g;
+              r = s.eikonalFailures(redistanced);
+            }
+            nb::dict d;
+            for (const auto& [name, n] : r) d[name.c_str()] = n;
+            return d;
+          },
+          "redistanced"_a = false,
+          "Voxels failing OpenVDB's Eikonal test (|grad phi|^2 in [0.5, 1.5] at the zero "
+          "crossing) per snow grid {name: count}; with redistanced=True, of the exact distance "
+          "field of the same surface (volumeToMesh then meshToLevelSet), which fails on "
+          "features under a voxel too.")
+      .def("check_level_sets", &Scene::checkLevelSets, nb::call_guard<nb::gil_scoped_release>(),
+           "'' if OpenVDB checkLevelSet passes for every grid, else the messages.")
+      .def(
+          "apply_deposit",
+          [](Scene& s, const std::string& name, std::array<double, 3> base,
+             std::array<double, 3> normal, double height,
+             double radius) { return s.applyDeposit(name, v3(base), v3(normal), height, radius); },
+          "name"_a, "base"_a, "normal"_a, "height"_a, "radius"_a,
+          "Write one f_c deposit (base centre, axis normal, h1, x1) into an object's snow with "
+          "the local update of run_stage; returns the measured volume gained [m^3].")
+      .def("time_tracker_normalize", &Scene::timeTrackerNormalize, "masked"_a = false,
+           "mask_voxels"_a = 1000, nb::call_guard<nb::gil_scoped_release>(),
+           "Seconds of one OpenVDB LevelSetTracker::normalize (optionally with a mask of "
+           "mask_voxels voxels) on a copy of the first snow grid: the global renormalisation "
+           "the local update avoids (benchmark reference).");
+}
+
 }  // namespace
 
 nb::class_<Scene> bindScene(nb::module_& m) {
@@ -107,84 +188,8 @@ nb::class_<Scene> bindScene(nb::module_& m) {
             return meshToNumpy(std::move(md));
           },
           "voxel_size"_a, "adaptivity"_a = 0.0,
-          "Union over objects of snow and solid, resampled to voxel_size (for snappyHexMesh).")
-      .def("snow_volume", &Scene::snowVolume, nb::call_guard<nb::gil_scoped_release>(),
-           "Snow-only volume [m^3] (levelSetVolume of union snow minus union solid).")
-      .def(
-          "depth_raster",
-          [](const Scene& s, std::array<double, 2> o, double spacing, int nx, int ny) {
-            std::vector<double> d;
-            {
-              nb::gil_scoped_release r;
-              d = s.depthRaster(o[0], o[1], spacing, nx, ny);
-            }
-            return toNumpy(std::move(d), {size_t(nx), size_t(ny)});
-          },
-          "origin_xy"_a, "spacing"_a, "nx"_a, "ny"_a,
-          "Vertical thickness [m] of snow-only material per column at origin + spacing*(i,j), "
-          "summed over all intervals: float64 (nx, ny).")
-      .def("max_slope_deg", &Scene::maxSlopeDeg, nb::call_guard<nb::gil_scoped_release>(),
-           "99th area-weighted percentile of the snow slope [deg] over free-surface faces "
-           "(>= 2 voxels from every solid, facing up).")
-      .def("voxel_count", &Scene::voxelCount, "Active voxels of all snow grids.")
-      .def(
-          "bounds",
-          [](const Scene& s) {
-            Vec3d lo(0.0), hi(0.0);
-            if (!s.bounds(lo, hi)) throw std::invalid_argument("the scene has no objects");
-            return nb::make_tuple(nb::make_tuple(lo.x(), lo.y(), lo.z()),
-                                  nb::make_tuple(hi.x(), hi.y(), hi.z()));
-          },
-          "((xmin,ymin,zmin),(xmax,ymax,zmax)) of the union of snow and solid active voxels.")
-      .def(
-          "sample_phi",
-          [](const Scene& s, const Points& pts) {
-            auto v = s.samplePhi(points3(pts, "points"));
-            const size_t n = v.size();
-            return toNumpy(std::move(v), {n});
-          },
-          "points"_a, "Union snow level set (trilinear) at points (N,3).")
-      .def(
-          "sample_solid_phi",
-          [](const Scene& s, const Points& pts) {
-            auto v = s.sampleSolidPhi(points3(pts, "points"));
-            const size_t n = v.size();
-            return toNumpy(std::move(v), {n});
-          },
-          "points"_a, "Union solid level set (trilinear) at points (N,3).")
-      .def(
-          "eikonal_failures",
-          [](const Scene& s, bool redistanced) {
-            std::vector<std::pair<std::string, uint64_t>> r;
-            {
-              nb::gil_scoped_release g;
-              r = s.eikonalFailures(redistanced);
-            }
-            nb::dict d;
-            for (const auto& [name, n] : r) d[name.c_str()] = n;
-            return d;
-          },
-          "redistanced"_a = false,
-          "Voxels failing OpenVDB's Eikonal test (|grad phi|^2 in [0.5, 1.5] at the zero "
-          "crossing) per snow grid {name: count}; with redistanced=True, of the exact distance "
-          "field of the same surface (volumeToMesh then meshToLevelSet), which fails on "
-          "features under a voxel too.")
-      .def("check_level_sets", &Scene::checkLevelSets,
-           nb::call_guard<nb::gil_scoped_release>(),
-           "'' if OpenVDB checkLevelSet passes for every grid, else the messages.")
-      .def(
-          "apply_deposit",
-          [](Scene& s, const std::string& name, std::array<double, 3> base,
-             std::array<double, 3> normal, double height,
-             double radius) { return s.applyDeposit(name, v3(base), v3(normal), height, radius); },
-          "name"_a, "base"_a, "normal"_a, "height"_a, "radius"_a,
-          "Write one f_c deposit (base centre, axis normal, h1, x1) into an object's snow with "
-          "the local update of run_stage; returns the measured volume gained [m^3].")
-      .def("time_tracker_normalize", &Scene::timeTrackerNormalize, "masked"_a = false,
-           "mask_voxels"_a = 1000, nb::call_guard<nb::gil_scoped_release>(),
-           "Seconds of one OpenVDB LevelSetTracker::normalize (optionally with a mask of "
-           "mask_voxels voxels) on a copy of the first snow grid: the global renormalisation "
-           "the local update avoids (benchmark reference).");
+          "Union over objects of snow and solid, resampled to voxel_size (for snappyHexMesh).");
+  bindMeasures(scene);
   return scene;
 }
 

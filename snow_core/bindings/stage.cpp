@@ -76,8 +76,8 @@ void bindStats(nb::module_& m) {
   stat("deposited", &S::deposited, "volume the snow level sets gained, net of avalanched");
   stat("left", &S::left, "volume of the packages that left the domain");
   stat("discarded", &S::discarded,
-      "volume discarded at the step limits (max_flight_steps, max_slide_steps) or as crumbs "
-      "below 1e-3 of a minimum slide package");
+       "volume discarded at the step limits (max_flight_steps, max_slide_steps) or as crumbs "
+       "below 1e-3 of a minimum slide package");
   stat("inFlight", &S::inFlight, "volume in flight at the end (0: a stage ends when all settled)");
   stat("sliding", &S::sliding, "volume of slide packages at the end (0 likewise)");
   stat("levelSet", &S::levelSet, "measured change of the snow-only volume (levelSetVolume)");
@@ -94,17 +94,18 @@ void bindStats(nb::module_& m) {
   stat("discardedPackages", &S::discardedPackages, "packages discarded");
   stat("discardedSteps", &S::discardedSteps, "discards at the flight or slide step limits");
   stat("packed", &S::packed,
-      "part of deposited: rests still unplaced after max_generations re-emissions and packages "
-      "held in place or shut in closed snow, settled where they stopped");
+       "part of deposited: rests still unplaced after max_generations re-emissions and packages "
+       "held in place or shut in closed snow, settled where they stopped");
   stat("packedPackages", &S::packedPackages, "packages packed");
   stat("hops", &S::hops, "landings in a scour zone that saltated on instead of settling");
   stat("scourLandings", &S::scourLandings, "landings tested against the scour zones");
   stat("saltationStops", &S::saltationStops,
-      "saltating packages held in place 400 steps, which then settle like any package");
+       "saltating packages held in place 400 steps, which then settle like any package");
   stat("avalanched", &S::avalanched,
-      "snow the angle-of-repose relaxation took off and re-emitted as slide packages");
+       "snow the angle-of-repose relaxation took off and re-emitted as slide packages");
   stat("avalanches", &S::avalanches, "removals of the relaxation");
-  stat("maxSlopeDeg", &S::maxSlopeDeg,
+  stat(
+      "maxSlopeDeg", &S::maxSlopeDeg,
       "99th area-weighted percentile of the free snow surface's slope [deg] (Scene.max_slope_deg)");
   stat("thetaAORDeg", &S::thetaAORDeg, "angle of repose at the stage's temperature [deg]");
   stat("voxels", &S::voxels, "active voxels of all snow grids");
@@ -192,7 +193,8 @@ StageStats runStageInPython(Scene& s, const Wind& w, const StageParams& p, nb::o
 }  // namespace
 
 void bindStage(nb::module_& m) {
-  nb::class_<StageParams>(m, "StageParams", "Parameters of one stage; every attribute has a default.")
+  nb::class_<StageParams>(m, "StageParams",
+                          "Parameters of one stage; every attribute has a default.")
       .def(nb::init<>())
       .def_rw("temperature", &StageParams::temperature, "[C], <= 0")
       .def_rw("gravity", &StageParams::gravity, "[m/s^2]")
@@ -207,8 +209,7 @@ void bindStage(nb::module_& m) {
       .def_rw("package_radius", &StageParams::packageRadius, "[m]")
       .def_rw("min_slide_radius", &StageParams::minSlideRadius, "[m]")
       .def_rw("slide_split", &StageParams::slideSplit)
-      .def_rw("update_every", &StageParams::updateEvery,
-              "valid collisions per level-set update")
+      .def_rw("update_every", &StageParams::updateEvery, "valid collisions per level-set update")
       .def_rw("slide_acceleration", &StageParams::slideAcceleration, "alpha of eq. 3.13")
       .def_rw("turbulent_dispersion", &StageParams::turbulentDispersion)
       .def_rw("domain_min", &StageParams::domainMin,
@@ -239,7 +240,6 @@ void bindStage(nb::module_& m) {
               "with probability 1 - u*^2/u*t^2 (Tominaga et al. 2011)")
       .def("validate", &StageParams::validate, "voxel_size"_a = 0.0,
            "Raise ValueError if a parameter is out of range for this voxel size.");
-
 
   bindStats(m);
 

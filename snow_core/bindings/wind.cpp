@@ -72,8 +72,8 @@ void bindWind(nb::module_& m) {
           [](Wind* self, double speed, std::array<double, 3> direction, double roughness,
              double referenceHeight, nb::object velocity, std::array<double, 3> origin,
              double spacing, nb::object mask, nb::object k, double groundLevel) {
-            new (self) Wind(makeWind(speed, direction, roughness, referenceHeight, velocity,
-                                     origin, spacing, mask, k, groundLevel));
+            new (self) Wind(makeWind(speed, direction, roughness, referenceHeight, velocity, origin,
+                                     spacing, mask, k, groundLevel));
           },
           "speed"_a = 5.0, "direction"_a = std::array<double, 3>{1.0, 0.0, 0.0},
           "roughness"_a = 0.01, "reference_height"_a = 10.0, "velocity"_a = nb::none(),

@@ -135,8 +135,7 @@ bool PackageMover::fly(Package& pk, UnionField& field, Event& ev) const {
   const Vec3d n = g.unitSafe();
   if (saltation_.land(pk, xc, ev)) return false;
   const size_t obj = field.nearest(xc);
-  CollisionTest ct =
-      testCollision(field, xc, n, pk.volume, pk.radius, smoothness_[obj], flying_);
+  CollisionTest ct = testCollision(field, xc, n, pk.volume, pk.radius, smoothness_[obj], flying_);
   ev.impact = xc;
   ev.normal = n;
   ev.verdict = ct.verdict;
@@ -178,8 +177,7 @@ bool PackageMover::slide(Package& pk, UnionField& field, Event& ev) const {
   }
   if (pk.mode == PackageMode::kSaltating && saltation_.step(pk, n)) return false;
   const size_t obj = field.nearest(f.x);
-  CollisionTest ct =
-      testCollision(field, f.x, n, pk.volume, pk.radius, smoothness_[obj], sliding_);
+  CollisionTest ct = testCollision(field, f.x, n, pk.volume, pk.radius, smoothness_[obj], sliding_);
   const bool valid = ct.verdict == CollisionVerdict::kValid;
   // A slide package coming to rest where the wind shears the bed saltates on too.
   if (valid && pk.mode != PackageMode::kSettling && saltation_.land(pk, f.x, ev)) return false;

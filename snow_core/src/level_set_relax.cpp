@@ -18,8 +18,7 @@ constexpr double kPi = 3.14159265358979323846;
 
 /// The cone beneath a point (apex at the origin, axis down against @a up, flanks at atan of
 /// @a tanA, @a height deep): its axis and rings every voxel down, points half a voxel apart.
-std::vector<Vec3d> reposeCone(const Vec3d& up, double tanA, double height, double dx,
-                              int rings) {
+std::vector<Vec3d> reposeCone(const Vec3d& up, double tanA, double height, double dx, int rings) {
   Vec3d e1, e2;
   planeBasis(up, e1, e2);
   std::vector<Vec3d> cone;
@@ -37,8 +36,7 @@ std::vector<Vec3d> reposeCone(const Vec3d& up, double tanA, double height, doubl
 
 /// Where the erosion can act for a seed q: the offsets of the points p whose cone reaches q,
 /// the up-pointing cone above q (one voxel of margin).
-std::vector<Coord> coneReach(const Vec3d& up, double tanA, double height, double dx,
-                             int rings) {
+std::vector<Coord> coneReach(const Vec3d& up, double tanA, double height, double dx, int rings) {
   std::vector<Coord> reach;
   const int n = rings + 2;
   for (int i = -n; i <= n; ++i)

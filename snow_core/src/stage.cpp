@@ -53,8 +53,8 @@ void StageRunner::setUp() {
     smoothness.push_back(scene_.smoothness(i));
     snows_.push_back(&scene_.snow(i));
   }
-  mover_ = std::make_unique<PackageMover>(p_, wind_, smoothness, dx, scene_.halfWidth(),
-                                          trace_.on());
+  mover_ =
+      std::make_unique<PackageMover>(p_, wind_, smoothness, dx, scene_.halfWidth(), trace_.on());
   st_.thetaAORDeg = thetaAorDeg(p_.temperature);
   vMin_ = packageVolume(p_.minSlideRadius);
   const double vPkg = packageVolume(p_.packageRadius);
@@ -72,11 +72,11 @@ void StageRunner::setUp() {
   stageDomain(scene_, p_, mover_->bandWidth(), lo, hi);
   mover_->setDomain(lo, hi);
   pk_.reserve(size_t(std::min<uint64_t>(nEmit_ * 2 + 16, 1 << 24)));
-  arena_ = std::make_unique<tbb::task_arena>(p_.threads > 0 ? p_.threads
-                                                            : tbb::task_arena::automatic);
-  deposition_ = std::make_unique<PackageDeposition>(
-      scene_, p_, mover_->thetaAorRad(), mover_->down(), *ledger_, st_, trace_, *arena_,
-      [this](const Rest& r) { spawnSlides(r); });
+  arena_ =
+      std::make_unique<tbb::task_arena>(p_.threads > 0 ? p_.threads : tbb::task_arena::automatic);
+  deposition_ = std::make_unique<PackageDeposition>(scene_, p_, mover_->thetaAorRad(),
+                                                    mover_->down(), *ledger_, st_, trace_, *arena_,
+                                                    [this](const Rest& r) { spawnSlides(r); });
 }
 
 void StageRunner::emit(Package& pk, uint32_t id) {

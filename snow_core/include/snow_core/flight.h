@@ -48,7 +48,7 @@ class PackageMover {
   const MotionModel& model() const { return model_; }
   const Vec3d& down() const { return down_; }  ///< unit vector along gravity
   double thetaAorRad() const { return flying_.thetaAorRad; }
-  double beta() const { return beta_; }  ///< collision distance (halfWidth - 1) voxels [m]
+  double beta() const { return beta_; }    ///< collision distance (halfWidth - 1) voxels [m]
   double bandWidth() const { return w_; }  ///< halfWidth voxels [m]
 
  private:

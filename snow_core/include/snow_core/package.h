@@ -53,7 +53,9 @@ struct Package {
 };
 
 /// Volume of a spherical package of radius @a r [m^3].
-inline double packageVolume(double r) { return 4.0 / 3.0 * 3.14159265358979323846 * std::pow(r, 3); }
+inline double packageVolume(double r) {
+  return 4.0 / 3.0 * 3.14159265358979323846 * std::pow(r, 3);
+}
 
 enum class EventKind { kLeft, kDiscard, kDeposit, kSplit, kPack };
 

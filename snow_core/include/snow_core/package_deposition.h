@@ -12,6 +12,7 @@
 #include <tbb/task_arena.h>
 
 #include <functional>
+#include <utility>
 #include <vector>
 
 #include "snow_core/deposit.h"

@@ -9,6 +9,8 @@
 /// 7.1 u*t u*/g m). A package whose saltation got nowhere is stopped (PackageMover) and
 /// never saltates again. Without scour zones every landing settles. Thread-safe reads.
 
+#include <utility>
+
 #include "snow_core/package.h"
 #include "snow_core/scour.h"
 #include "snow_core/wind.h"

@@ -53,9 +53,7 @@ class TraceRecorder {
   void left(const Vec3d& at) {
     if (on_) t_.left.push_back(at);
   }
-  void discard(const Vec3d& at, double volume) {
-    add(t_.discards, at, t_.discardVolumes, volume);
-  }
+  void discard(const Vec3d& at, double volume) { add(t_.discards, at, t_.discardVolumes, volume); }
   void pack(const Vec3d& at, double volume) { add(t_.packs, at, t_.packVolumes, volume); }
   void avalanche(const Vec3d& at, double volume) {
     add(t_.avalanches, at, t_.avalancheVolumes, volume);
