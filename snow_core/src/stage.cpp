@@ -72,8 +72,9 @@ void StageRunner::setUp() {
   stageDomain(scene_, p_, mover_->bandWidth(), lo, hi);
   mover_->setDomain(lo, hi);
   pk_.reserve(size_t(std::min<uint64_t>(nEmit_ * 2 + 16, 1 << 24)));
-  arena_ =
-      std::make_unique<tbb::task_arena>(p_.threads > 0 ? p_.threads : tbb::task_arena::automatic);
+  // A copy: task_arena::automatic has no definition a reference could bind to.
+  const int threads = p_.threads > 0 ? p_.threads : int(tbb::task_arena::automatic);
+  arena_ = std::make_unique<tbb::task_arena>(threads);
   deposition_ = std::make_unique<PackageDeposition>(scene_, p_, mover_->thetaAorRad(),
                                                     mover_->down(), *ledger_, st_, trace_, *arena_,
                                                     [this](const Rest& r) { spawnSlides(r); });
