@@ -1,4 +1,4 @@
-"""Friction velocity around Oikawa's 1 m cube against the near-cube cell size (issue 8).
+"""Friction velocity around Oikawa's 1 m cube against the near-cube cell size.
 
 One wind solve (stage 0, bare ground and cube, no snow stage) of the `cube` scene with the
 settings of ``bench_erosion_cube.py`` for each ``wind.nearCellSize`` given: cells, times, the
@@ -11,7 +11,7 @@ ground's top; the cube's wall faces start higher), not the cube's walls.
 
 Writes benchmarks/results/cube_ustar.json. Usage (from the checkout root)::
 
-    python benchmarks/bench_cube_ustar.py [--sizes 0 0.125 0.0625] [--distance 1] [--work DIR]
+    python -m benchmarks.bench_cube_ustar [--sizes 0 0.125 0.0625] [--distance 1] [--work DIR]
         [--models kEpsilon realizableKE RNGkEpsilon] [--tag NAME]
 
 ``0`` is the shipped behaviour (no near box); ``kEpsilon`` the shipped RAS model. ``--tag``
@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -31,27 +30,21 @@ from typing import Any
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.bench_erosion_cube import BASE, STAGES, region_masks  # noqa: E402
-from benchmarks.common import RESULTS, make_case  # noqa: E402
+from benchmarks.bench_erosion_cube import BASE, STAGES, region_masks
+from benchmarks.harness import RESULTS
+from benchmarks.harness.cases import make_case
 
 GROUND_Z = 0.015  # [m] face centres below this are the bare ground (blockMesh floor)
 
 
 def solve_once(case: Path) -> dict[str, Any]:
     """Stage 0's wind exactly as the stage loop meshes and solves it; no snow stage."""
-    from coupler.case import SNOW_SURFACE
-    from coupler.outputs import surface_mesh, write_mesh
-    from coupler.stages import StageLoop
+    from coupler.case.layout import SNOW_SURFACE
+    from coupler.loop.stages import StageLoop
 
     loop = StageLoop(case, np_ranks=1, show_progress=False)
-    points, triangles = loop.scene.mesh_surface(loop._cfd_voxel())
-    path = case / SNOW_SURFACE
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_mesh(surface_mesh(points, triangles), path)
-    info = loop.wind_case.solve(path, 0)
+    loop.wind.write_cfd_surface(loop.scene)
+    info = loop.wind.case.solve(case / SNOW_SURFACE, 0)
     return {
         "cells": info.cells,
         "iterations": info.iterations,
@@ -65,7 +58,7 @@ def solve_once(case: Path) -> dict[str, Any]:
 
 def ground_friction(case: Path) -> dict[str, Any]:
     from coupler.config import load_properties
-    from coupler.friction import eroded_depth, read_friction
+    from coupler.wind.friction import eroded_depth, read_friction
 
     props = load_properties(case)
     erosion = props.snowfall.erosion

@@ -7,18 +7,17 @@ import logging
 import sys
 from pathlib import Path
 
+from coupler.case.surfaces import SurfaceError
 from coupler.config import SnowPropertiesError
 from coupler.errors import RunError
-from coupler.foam_run import FoamError
-from coupler.surfaces import SurfaceError
+from coupler.wind.foam_run import FoamError
 
 log = logging.getLogger("snowdrift")
 
 
 def cmd_new(args: argparse.Namespace) -> int:
-    from coupler.case import is_case
-    from coupler.scenes import write_scene
-    from coupler.wind_case import install_template
+    from coupler.case.layout import install_template, is_case
+    from coupler.case.scenes import write_scene
 
     case_dir = Path(args.case)
     if is_case(case_dir) and not args.force:
@@ -31,32 +30,37 @@ def cmd_new(args: argparse.Namespace) -> int:
 
 
 def cmd_clean(args: argparse.Namespace) -> int:
-    from coupler.case import clean_case, is_case
+    from coupler.case.layout import clean_case, is_case
 
     case_dir = Path(args.case)
     if not is_case(case_dir):
         log.error("%s is not a Snowdrift case (no constant/snowProperties)", case_dir)
         return 2
-    removed = clean_case(case_dir)
+    from coupler.case.lock import case_lock
+
+    with case_lock(case_dir, "clean"):
+        removed = clean_case(case_dir)
     log.info("removed %d generated entries from %s", len(removed), case_dir)
     return 0
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from coupler.stages import run_case
+    from coupler.case.checks import check_ranks
+    from coupler.loop.stages import run_case
 
     if args.np < 1:
         log.error("--np must be at least 1, got %d", args.np)
         return 2
+    check_ranks(args.np)
     run_case(Path(args.case), np=args.np, resume=args.resume, trace=args.trace)
     return 0
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from coupler.render import render_case
+    from coupler.output.render import render_case
 
     if args.flakes:
-        from coupler.flakes_render import render_flakes
+        from coupler.flakes.render import render_flakes
 
         render_flakes(Path(args.case))
         return 0
@@ -64,12 +68,25 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from coupler.output.report import report_case
+
+    if not args.gap > 0:
+        log.error("--gap must be positive [m], got %g", args.gap)
+        return 2
+    report_case(Path(args.case), gap=args.gap)
+    return 0
+
+
 def cmd_flakes(args: argparse.Namespace) -> int:
-    from coupler.flakes import run_flakes
+    from coupler.flakes.animate import run_flakes
 
     if args.frames < 1 or args.count < 1 or not args.fps > 0 or args.np < 1:
         log.error("--frames, --count and --np must be at least 1 and --fps positive")
         return 2
+    from coupler.case.checks import check_ranks
+
+    check_ranks(args.np)
     run_flakes(
         Path(args.case),
         frames=args.frames,
@@ -90,8 +107,20 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 1 if run_benchmarks(quick=args.quick, stress=args.stress, only=args.only) else 0
 
 
+def cmd_keys(args: argparse.Namespace) -> int:
+    from coupler.config.table import markdown, rows
+
+    if args.markdown:
+        sys.stdout.write(markdown())
+        return 0
+    for path, kind, default, valid, unit, meaning in rows():
+        unit = f" [{unit}]" if unit else ""
+        print(f"{path:36} {default:>12}{unit}  {kind}, {valid or 'any'}: {meaning}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
-    from coupler.scenes import scene_names
+    from coupler.case.scenes import scene_names
 
     parser = argparse.ArgumentParser(
         prog="snowdrift",
@@ -118,6 +147,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flakes", action="store_true", help="render the snowflake frames")
     p.set_defaults(func=cmd_render)
 
+    p = sub.add_parser(
+        "report", help="roof loads at each roof step beside ASCE 7-16 and EN 1991-1-3"
+    )
+    p.add_argument("case")
+    p.add_argument(
+        "--gap", type=float, default=1.0, help="roof edges closer than this form a step [m] (1)"
+    )
+    p.set_defaults(func=cmd_report)
+
     p = sub.add_parser("flakes", help="animate falling snowflakes over the final snow")
     p.add_argument("case")
     p.add_argument("--frames", type=int, default=300)
@@ -136,9 +174,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", help="run only benchmarks whose name contains this")
     p.set_defaults(func=cmd_bench)
 
+    p = sub.add_parser("keys", help="list every snowProperties key with default and range")
+    p.add_argument("--markdown", action="store_true", help="as the table of docs/keys.md")
+    p.set_defaults(func=cmd_keys)
+
     p = sub.add_parser("clean", help="remove what runs wrote, keep the inputs")
     p.add_argument("case")
     p.set_defaults(func=cmd_clean)
+
+    from coupler.study.cli import add_parser as add_study_parser
+
+    add_study_parser(sub, scene_names())
     return parser
 
 
