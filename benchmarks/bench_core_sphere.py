@@ -141,9 +141,7 @@ def update_scaling(radius: float, quick: bool):
                 "collisions": st.collisions,
                 "updates": st.updates,
                 "local_update_ms_per_update": 1e3 * st.updateSeconds / max(1, st.updates),
-                "local_update_us_per_collision": 1e6
-                * st.updateSeconds
-                / max(1, st.collisions),
+                "local_update_us_per_collision": 1e6 * st.updateSeconds / max(1, st.collisions),
                 "renormalized_voxels_per_update": float(np.mean(log["renormalized_voxels"])),
                 "tracker_normalize_full_ms": 1e3 * scene.time_tracker_normalize(False),
                 "tracker_normalize_masked_ms": 1e3 * scene.time_tracker_normalize(True, 500),
