@@ -11,7 +11,7 @@ within the quick suite's budget).
 Timings only mean something on a quiet machine: the script refuses to run when the load
 average is above a quarter of the cores (``--force`` runs anyway and records the load).
 
-    PYTHONPATH=. python3 benchmarks/bench_study.py [--force]
+    python -m benchmarks.bench_study [--force]
 """
 
 from __future__ import annotations
@@ -23,17 +23,12 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from benchmarks.common import work_dir, write_results  # noqa: E402
-from coupler.study.dictionary import STUDY_DICT  # noqa: E402
-from coupler.study.members import MEMBERS_DIR  # noqa: E402
-from coupler.study.project import (
-    edit_properties,  # noqa: E402
-    install_template,  # noqa: E402
-    write_scene,  # noqa: E402
-)
-from coupler.study.runner import machine_cores, run_study  # noqa: E402
+from benchmarks.harness.cases import work_dir
+from benchmarks.harness.results import write_results
+from coupler.study.dictionary import STUDY_DICT
+from coupler.study.members import MEMBERS_DIR
+from coupler.study.project import edit_properties, install_template, write_scene
+from coupler.study.runner import machine_cores, run_study
 
 DIRECTIONS = [0, 45, 90, 135, 180, 225, 270, 315]
 

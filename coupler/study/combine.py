@@ -165,12 +165,31 @@ ROOF_COLUMNS = (
     "std_mean_m",
     "envelope_mean_m",
     "envelope_max_m",
+    "weighted_mean_kPa",
+    "envelope_max_kPa",
+    "envelope_max_mu",
 )
 
 
+def load_factors(case_dir: Path) -> tuple[float, float]:
+    """(kPa per metre of snow, the code's reference roof load [kPa]) of a member's ``loads``."""
+    props = load_properties(case_dir)
+    loads = props.loads
+    kpa_per_m = loads.snow_density * float(np.linalg.norm(props.gravity)) / 1000.0
+    ground = loads.ground_snow_load or kpa_per_m * props.snowfall.depth
+    factors = loads.exposure_factor * loads.thermal_factor * loads.importance_factor
+    return kpa_per_m, ground * factors
+
+
 def roof_rows(
-    variant: str, maps: dict[str, np.ndarray], masks: dict[str, np.ndarray], cell_area: float
+    variant: str,
+    maps: dict[str, np.ndarray],
+    masks: dict[str, np.ndarray],
+    cell_area: float,
+    factors: tuple[float, float],
 ) -> list[dict[str, Any]]:
+    """One row per roof: depths, and loads as the roof-load table (loads.csv) defines them."""
+    kpa_per_m, reference = factors
     rows = []
     for roof, mask in masks.items():
         rows.append(
@@ -183,6 +202,9 @@ def roof_rows(
                 "std_mean_m": float(maps["std"][mask].mean()),
                 "envelope_mean_m": float(maps["envelope"][mask].mean()),
                 "envelope_max_m": float(maps["envelope"][mask].max()),
+                "weighted_mean_kPa": kpa_per_m * float(maps["weighted"][mask].mean()),
+                "envelope_max_kPa": kpa_per_m * float(maps["envelope"][mask].max()),
+                "envelope_max_mu": kpa_per_m * float(maps["envelope"][mask].max()) / reference,
             }
         )
     return rows
@@ -244,7 +266,8 @@ def write_results(study_dir: Path, pictures: bool = True) -> dict[str, Any]:
             "weighted_max_m": float(maps["weighted"].max()),
             "envelope_max_m": float(maps["envelope"].max()),
         }
-        rows += roof_rows(variant, maps, roof_masks(group[0].path, grid), cell_area)
+        masks = roof_masks(group[0].path, grid)
+        rows += roof_rows(variant, maps, masks, cell_area, load_factors(group[0].path))
         if pictures:
             for key in ("weighted", "std", "envelope"):
                 plots.depth_map(grid, maps[key], out / f"{variant}_{key}.png", variant, key)

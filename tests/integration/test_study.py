@@ -13,7 +13,14 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from coupler.study.combine import combine, member_depth, roof_masks, write_results
+from coupler.study.combine import (
+    combine,
+    load_factors,
+    member_depth,
+    roof_masks,
+    roof_rows,
+    write_results,
+)
 from coupler.study.dictionary import STUDY_DICT, Sector, StudyError, load_study
 from coupler.study.hosts import HOSTFILE_VARIABLE, hostfile_env, read_hostfile
 from coupler.study.members import (
@@ -237,6 +244,22 @@ def test_roofs_are_the_objects_upward_faces(tmp_path):
     assert areas["houses-2"] == pytest.approx(30.0, abs=1.2)
     assert areas["houses-3"] == pytest.approx(30.0, abs=1.2)
     assert not np.any(masks["houses-1"] & masks["houses-2"])
+
+
+def test_roof_loads_are_density_times_gravity_times_depth(tmp_path):
+    case = tmp_path / "houses"
+    write_scene(case, "houses")
+    install_template(case)
+    edit_properties(case, {"loads.snowDensity": 200.0, "loads.groundSnowLoad": 1.5})
+    kpa_per_m, reference = load_factors(case)
+    assert kpa_per_m == pytest.approx(200.0 * 9.81 / 1000.0, rel=1e-3)  # |g| as the case gives it
+    assert reference == pytest.approx(1.5)  # C_e = C_t = I_s = 1 by default
+    depth = np.array([0.1, 0.3, 0.5])
+    maps = {"weighted": depth, "std": 0 * depth, "envelope": 2 * depth}
+    (row,) = roof_rows("base", maps, {"r": np.array([True, True, False])}, 1.0, (kpa_per_m, 1.5))
+    assert row["weighted_mean_kPa"] == pytest.approx(kpa_per_m * 0.2, rel=1e-12)
+    assert row["envelope_max_kPa"] == pytest.approx(kpa_per_m * 0.6, rel=1e-12)
+    assert row["envelope_max_mu"] == pytest.approx(kpa_per_m * 0.6 / 1.5, rel=1e-12)
 
 
 # --- cores and hosts ------------------------------------------------------------------
