@@ -252,7 +252,7 @@ def test_roof_loads_are_density_times_gravity_times_depth(tmp_path):
     install_template(case)
     edit_properties(case, {"loads.snowDensity": 200.0, "loads.groundSnowLoad": 1.5})
     kpa_per_m, reference = load_factors(case)
-    assert kpa_per_m == pytest.approx(200.0 * 9.81 / 1000.0, rel=1e-3)  # |g| as the case gives it
+    assert kpa_per_m == pytest.approx(200.0 * 9.81 / 1000.0, rel=1e-12)  # the default gravity
     assert reference == pytest.approx(1.5)  # C_e = C_t = I_s = 1 by default
     depth = np.array([0.1, 0.3, 0.5])
     maps = {"weighted": depth, "std": 0 * depth, "envelope": 2 * depth}
