@@ -49,7 +49,7 @@ def answer(path: Path, name: str) -> tuple[list[dict[str, float]], np.ndarray]:
     return [s["volume"] for s in stages], np.asarray(pv.read(last).point_data["depth"])
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
+@pytest.mark.parametrize("name", ["windless", pytest.param("windy", marks=pytest.mark.cfd)])
 def test_fixed_seed_run_gives_the_reference(tmp_path, name):
     volumes, depth = answer(tmp_path, name)
     stored = json.loads((REFERENCES / f"{name}.json").read_text())
