@@ -213,7 +213,7 @@ def run_scene(spec: SceneSpec, fields: list[CfdField] | None = None) -> dict[str
     failures = check_invariants(scene, stats, p, probes, solid_before)
     return {
         "failures": failures,
-        "stats": {k: v for k, v in stats.items() if isinstance(v, int | float)},
+        "stats": {k: v for k, v in stats.as_dict().items() if isinstance(v, int | float)},
         "seconds": time.perf_counter() - start,
         "meshSeconds": meshed - start,
     }
@@ -230,22 +230,21 @@ def check_invariants(scene, stats, p, probes, solid_before) -> list[str]:
     import snow_core as sc
 
     failures = []
-    numbers = {k: v for k, v in stats.items() if isinstance(v, int | float)}
+    numbers = {k: v for k, v in stats.as_dict().items() if isinstance(v, int | float)}
     bad = [k for k, v in numbers.items() if not math.isfinite(v)]
     if bad:
         failures.append(f"non-finite stats {bad}")
     if not np.isfinite(scene.sample_phi(probes)).all():
         failures.append("NaN/Inf in the snow level set")
-    out = stats["deposited"] + stats["left"] + stats["discarded"] + stats["in_flight"]
-    out += stats["sliding"]
-    if abs(stats["emitted"] - out) > BOOKKEEPING * stats["emitted"]:
-        failures.append(f"bookkeeping: emitted {stats['emitted']:.6g} vs accounted {out:.6g}")
-    if stats["in_flight"] != 0.0 or stats["sliding"] != 0.0:
-        failures.append(f"in flight {stats['in_flight']:.3g}, sliding {stats['sliding']:.3g}")
+    out = stats.deposited + stats.left + stats.discarded + stats.inFlight + stats.sliding
+    if abs(stats.emitted - out) > BOOKKEEPING * stats.emitted:
+        failures.append(f"bookkeeping: emitted {stats.emitted:.6g} vs accounted {out:.6g}")
+    if stats.inFlight != 0.0 or stats.sliding != 0.0:
+        failures.append(f"in flight {stats.inFlight:.3g}, sliding {stats.sliding:.3g}")
     if not np.array_equal(scene.sample_solid_phi(probes), solid_before):
         failures.append("solid level set changed")
     bound = 90.0 - sc.theta_aor_deg(p.temperature) + SLOPE_TOLERANCE_DEG
-    slope = scene.max_slope_deg() if stats["deposited"] > 0 else 0.0
+    slope = scene.max_slope_deg() if stats.deposited > 0 else 0.0
     if slope > bound:
         failures.append(f"slope {slope:.1f}° > bound {bound:.1f}°")
     return failures

@@ -15,13 +15,14 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
+import snow_core
 from coupler.case import layout
 from coupler.case.checks import check_objects_reach
 from coupler.case.lock import case_lock
@@ -145,7 +146,7 @@ class StageLoop:
                 folder, self.scene, box.lo, box.hi, voxel, sampled, self.trace, loads=self.loads
             )
         if erosion is not None:
-            erosion.hops = int(core["hops"])  # landings that did not settle: saltated on
+            erosion.hops = int(core.hops)  # landings that did not settle: saltated on
         record = StageRecord(
             stage=stage,
             volume=volumes(core, self.scene.snow_volume() - before),
@@ -179,32 +180,19 @@ class StageLoop:
         return self.stats.to_json()
 
 
-def volumes(core: dict[str, Any], level_set: float) -> Volumes:
-    """The stage's volumes from the core's stats; ``level_set`` the level sets' change."""
-    return Volumes(
-        emitted=core["emitted"],
-        eroded=core.get("eroded", 0.0),
-        deposited=core["deposited"],
-        levelSet=level_set,
-        inFlight=core["in_flight"],
-        sliding=core["sliding"],
-        left=core["left"],
-        discarded=core["discarded"],
-        packed=core["packed"],
-        avalanched=core["avalanched"],
-    )
+def volumes(core: snow_core.StageStats, level_set: float) -> Volumes:
+    """The stage's volumes from the core's stats (same names); ``level_set`` the level sets'
+    change."""
+    named = {f.name: getattr(core, f.name) for f in fields(Volumes) if f.name != "levelSet"}
+    return Volumes(levelSet=level_set, **named)
 
 
-def core_counts(core: dict[str, Any]) -> dict[str, Any]:
-    """The record's fields that are the core's counters and slope bounds."""
-    return {
-        "maxSlopeDeg": core["max_slope_deg"],
-        "thetaAORDeg": core["theta_aor_deg"],
-        "packages": core["packages"],
-        "collisions": core["collisions"],
-        "updates": core["updates"],
-        "voxels": core["voxels"],
-    }
+CORE_COUNTS = ("maxSlopeDeg", "thetaAORDeg", "packages", "collisions", "updates", "voxels")
+
+
+def core_counts(core: snow_core.StageStats) -> dict[str, Any]:
+    """The record's fields that are the core's counters and slope bounds (same names)."""
+    return {name: getattr(core, name) for name in CORE_COUNTS}
 
 
 def wind_fields(wind: Wind, decision: Decision) -> dict[str, Any]:
