@@ -150,7 +150,7 @@ def run_core(
     stage: int,
     trace: bool,
     bar: tqdm | None,
-) -> dict[str, Any]:
+) -> snow_core.StageStats:
     """The core's stage: emit, fly, settle and slide the packages, with a progress bar under
     ``bar`` (none when ``bar`` is None or disabled). Returns the core's stats."""
     with tqdm(

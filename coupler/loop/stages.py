@@ -15,13 +15,14 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
+import snow_core
 from coupler.case import layout
 from coupler.case.checks import check_objects_reach
 from coupler.case.lock import case_lock
@@ -193,7 +194,7 @@ class StageLoop:
             wind = core_wind(self.props.wind_for_stage(stage), sampled)
             core = run_core(self.scene, wind, params, stage, self.trace, bar)
         if erosion is not None:
-            erosion.hops = int(core["hops"])  # landings that did not settle: saltated on
+            erosion.hops = int(core.hops)  # landings that did not settle: saltated on
         change = 0.0
         if depth_before is not None:
             depth, spacing = self.depth()
@@ -233,7 +234,7 @@ class PieceRun:
 
     sampled: SampledWind | None
     decision: Decision
-    core: dict[str, Any]
+    core: snow_core.StageStats
     erosion: ErosionRecord | None
     change: float  # [m] largest column depth change over the piece (0 when not measured)
 
@@ -241,42 +242,33 @@ class PieceRun:
         return PieceRecord(
             fraction=fraction,
             surfaceChange=self.change,
-            emitted=self.core["emitted"],
+            emitted=self.core.emitted,
             remeshed=self.decision.solve,
             windReason=self.decision.reason,
         )
 
 
-VOLUME_KEYS = {
-    "emitted": "emitted",
-    "eroded": "eroded",
-    "deposited": "deposited",
-    "inFlight": "in_flight",
-    "sliding": "sliding",
-    "left": "left",
-    "discarded": "discarded",
-    "packed": "packed",
-    "avalanched": "avalanched",
-}
+def volumes(cores: list[snow_core.StageStats], level_set: float) -> Volumes:
+    """The stage's volumes from its pieces' core stats (same names), summed; ``level_set``
+    the level sets' change over the whole stage."""
+    names = [f.name for f in fields(Volumes) if f.name != "levelSet"]
+    named = {name: sum(getattr(core, name) for core in cores) for name in names}
+    return Volumes(levelSet=level_set, **named)
 
 
-def volumes(cores: list[dict[str, Any]], level_set: float) -> Volumes:
-    """The stage's volumes, summed over its pieces' core stats; ``level_set`` the level
-    sets' change over the whole stage."""
-    total = {k: sum(c.get(v, 0.0) for c in cores) for k, v in VOLUME_KEYS.items()}
-    return Volumes(levelSet=level_set, **total)
+SUMMED_COUNTS = ("packages", "collisions", "updates")
 
 
-def core_counts(cores: list[dict[str, Any]]) -> dict[str, Any]:
-    """The record's fields that are the core's counters (summed over the pieces) and slope
-    bounds (the steepest; the angle of repose is the stage's)."""
+def core_counts(cores: list[snow_core.StageStats]) -> dict[str, Any]:
+    """The record's fields that are the core's counters (same names; summed over the pieces)
+    and slope bounds (the steepest; the angle of repose and the voxels are the last piece's)."""
+    counts = {name: sum(getattr(core, name) for core in cores) for name in SUMMED_COUNTS}
+    last = cores[-1]
     return {
-        "maxSlopeDeg": max(c["max_slope_deg"] for c in cores),
-        "thetaAORDeg": cores[-1]["theta_aor_deg"],
-        "packages": sum(c["packages"] for c in cores),
-        "collisions": sum(c["collisions"] for c in cores),
-        "updates": sum(c["updates"] for c in cores),
-        "voxels": cores[-1]["voxels"],
+        "maxSlopeDeg": max(core.maxSlopeDeg for core in cores),
+        "thetaAORDeg": last.thetaAORDeg,
+        **counts,
+        "voxels": last.voxels,
     }
 
 

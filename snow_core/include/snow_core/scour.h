@@ -9,7 +9,7 @@
 /// - ScourLaw::kThreshold: 1 where u* <= u*t, 0 where u* > u*t;
 /// - ScourLaw::kTominaga: 1 - u*^2/u*t^2 where u* < u*t, else 0, the deposition flux
 ///   w_f phi (1 - u*^2/u*t^2) of Tominaga, Okaze & Mochida (2011) and driftScalarDyFoam.
-/// A landing package that does not stick saltates on (stage.cpp). Thread-safe reads.
+/// A landing package that does not stick saltates on (saltation.h). Thread-safe reads.
 
 #include <openvdb/math/Coord.h>
 #include <openvdb/math/Vec3.h>
