@@ -8,6 +8,9 @@
 ``packages.vtp``   with ``--trace``: where packages settled
 =================  ==================================================================
 
+With a load model (:mod:`coupler.output.loads`) ``surface.vtp`` also carries ``load`` [kPa],
+``mu``, ``loadDepth`` [m] and ``object``, and ``loads.csv`` holds the loads per object.
+
 Usage::
 
     write_stage(stage_dir(case, 3), scene, scene_lo, scene_hi, voxel, sampled, trace=False)
@@ -25,6 +28,7 @@ import pyvista as pv
 import snow_core
 from coupler.case.layout import atomic_path
 from coupler.output.files import column_depth_at, depth_image, surface_mesh, write_mesh
+from coupler.output.loads import LOADS_FILE, LoadModel, add_loads, loads_table, write_loads_csv
 from coupler.wind.sample import SampledWind, write_wind_vti
 
 
@@ -72,6 +76,7 @@ def write_stage(
     voxel: float,
     sampled: SampledWind | None,
     trace: bool = False,
+    loads: LoadModel | None = None,
 ) -> None:
     """Write the stage folder ``final`` (see the module docstring); ``lo``/``hi`` bound the
     scene, ``voxel`` is the level sets' voxel size."""
@@ -88,6 +93,9 @@ def write_stage(
             surface.point_data["depth"] = column_depth_at(np.asarray(points), raster).astype(
                 np.float32
             )
+        if loads is not None:
+            add_loads(surface, scene, loads)
+            write_loads_csv(tmp / LOADS_FILE, loads_table(surface, loads, raster))
         write_mesh(surface, tmp / "surface.vtp")
         write_mesh(surface, tmp / "surface.ply")
         if sampled is not None:
