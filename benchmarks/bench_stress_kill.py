@@ -3,15 +3,18 @@
 A tiny windy case (the cube scene at 1 m CFD cells, wind re-solved every stage, --np 1) is
 run once uninterrupted: the reference. Then, per kill, a fresh copy of the case is started
 and killed (SIGKILL to its process group; OpenFOAM dies with it) at a moment drawn from a
-fixed seed: a phase (meshing, CFD, sampling, core, writing; 4 kills each), a stage and a
-fraction of that phase's reference duration. The phase is read from the run's own output:
-the progress bar's "stage N: <phase>" and, inside the wind phase, the stage's OpenFOAM logs
-(no log.simpleFoam yet: meshing; solver running: CFD; solver ended: sampling). The killed
-case is resumed (`--resume`) to the end and must match the reference: stats.json volumes,
-depth.vti arrays, and the .vdb files byte for byte outside the header's random UUID (so
-grid topology and voxel values are identical).
+fixed seed: a stage and a fraction of the reference's duration of one phase (meshing, CFD,
+sampling, core, writing). The phase is the one with the fewest kills so far (by where they
+landed), so a kill that lands late, in the next phase, is made up by a later one. The phase
+is read from the run's own output: the progress bar's "stage N: <phase>" and, inside the
+wind phase, the stage's OpenFOAM working case (no log.simpleFoam yet: meshing; until the
+wind is published as the stage's time directory: CFD; then sampling). The killed case is
+resumed (`--resume`) to the end and must match the reference: stats.json volumes, depth.vti
+arrays, and the .vdb files byte for byte outside the header's random UUID (so grid topology
+and voxel values are identical).
 
-    python benchmarks/bench_stress_kill.py [--kills 20] [--seed 15] [--quick]
+    python -m benchmarks.bench_stress_kill [--kills 20] [--seed 15] [--quick]
+        [--reuse] [--start N]   # keep the unbroken runs and the first N kills' results
 """
 
 from __future__ import annotations
@@ -31,9 +34,9 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from benchmarks.harness import RESULTS
+from coupler.case import layout
 
-RESULTS = Path(__file__).resolve().parent / "results"
 PHASES = ("mesh", "cfd", "sample", "core", "write")
 CASE_OVERRIDES = {
     "snowfall.stages": 2,
@@ -101,13 +104,11 @@ class Monitor:
         if name.startswith("mesh"):
             return stage, "mesh"
         if name.startswith("wind"):
-            work = self.case / "wind" / f"stage_{stage:04d}"
-            solver = work / "log.simpleFoam"
-            if not solver.is_file():
-                return stage, "mesh"  # blockMesh, snappyHexMesh
-            if "\nEnd" not in solver.read_text(errors="replace"):
-                return stage, "cfd"
-            return stage, "sample"
+            if (self.case / layout.time_name(stage)).is_dir():
+                return stage, "sample"  # the solve is published (after postProcess)
+            if not (layout.wind_work_dir(self.case, stage) / "log.simpleFoam").is_file():
+                return stage, "mesh"  # snappyHexMesh, checkMesh
+            return stage, "cfd"
         if name.startswith(("snow packages", "erosion")):
             return stage, "core"
         if name.startswith("write"):
@@ -171,6 +172,14 @@ def processes_in(case: Path) -> list[str]:
 def order(at: tuple[int, str]) -> tuple[int, int]:
     """Position of (stage, phase) in a run; a phase not in PHASES sorts first."""
     return at[0], PHASES.index(at[1]) if at[1] in PHASES else -1
+
+
+def next_phase(i: int, rows: list[dict]) -> str:
+    """The phase with the fewest kills so far (where they landed), first from ``i % 5`` on:
+    the plain cycle over PHASES while every kill lands where it was aimed."""
+    landed = [r["killedAt"][1] for r in rows if r["killedAt"]]
+    cycle = [PHASES[(i + k) % len(PHASES)] for k in range(len(PHASES))]
+    return min(cycle, key=landed.count)
 
 
 def kill_once(case: Path, target: tuple[int, str], delay: float, timeout: float) -> dict:
@@ -256,7 +265,7 @@ def main() -> int:
     if args.start and (RESULTS / "stress_kill.json").is_file():
         rows = json.loads((RESULTS / "stress_kill.json").read_text())["kills"][: args.start]
     for i in range(args.kills):
-        phase = PHASES[i % len(PHASES)]
+        phase = next_phase(i, rows)
         stage = int(rng.integers(0, len(stats["stages"])))
         fraction = float(rng.uniform(0.05, 0.95))
         delay = fraction * durations.get((stage, phase), 0.0)
@@ -282,6 +291,7 @@ def main() -> int:
                     "seed": args.seed,
                     "referenceSeconds": ref_seconds,
                     "repeatDifferences": repeat,
+                    "byPhase": by_phase(rows),
                     "kills": rows,
                 },
                 indent=2,
@@ -289,12 +299,15 @@ def main() -> int:
             + "\n"
         )
         shutil.rmtree(case)
-    by_phase = {p: sum(1 for r in rows if r["killedAt"] and r["killedAt"][1] == p) for p in PHASES}
     bad = [r for r in rows if r["differences"] or r["survivors"]]
-    print(
-        json.dumps({"kills": len(rows), "byPhase": by_phase, "failed": len(bad), "repeat": repeat})
-    )
+    counts = by_phase(rows)
+    print(json.dumps({"kills": len(rows), "byPhase": counts, "failed": len(bad), "repeat": repeat}))
     return 1 if bad or repeat else 0
+
+
+def by_phase(rows: list[dict]) -> dict[str, int]:
+    """Kills per phase they landed in (a run that finished first counts in none)."""
+    return {p: sum(1 for r in rows if r["killedAt"] and r["killedAt"][1] == p) for p in PHASES}
 
 
 if __name__ == "__main__":

@@ -12,13 +12,13 @@ core stage and returns the failed invariants (none expected):
 - the solid level set bit-for-bit unchanged at the probes;
 - the free-snow slope under the angle-of-repose bound (90° - θ_AOR + 5°).
 
-Used by tests/stress/test_stress_scenes.py (20 scenes) and benchmarks/bench_stress_scenes.py (1000).
+Used by tests/stress/test_stress_scenes.py (20 scenes) and ``python -m
+benchmarks.bench_stress_scenes`` (1000).
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -180,8 +180,13 @@ def core_wind(spec: SceneSpec, fields: list[CfdField]) -> Any:
     )
 
 
-def run_scene(spec: SceneSpec, fields: list[CfdField] | None = None) -> dict[str, Any]:
-    """Mesh and run one scene; returns {'failures': [...], 'stats': {...}, 'seconds': ...}."""
+def run_scene(
+    spec: SceneSpec, fields: list[CfdField] | None = None, threads: int = 0
+) -> dict[str, Any]:
+    """Mesh and run one scene; returns {'failures': [...], 'stats': {...}, 'seconds': ...}.
+
+    ``threads`` caps the core's threads (0: all cores); the result does not depend on it.
+    """
     import snow_core as sc
 
     start = time.perf_counter()
@@ -206,6 +211,7 @@ def run_scene(spec: SceneSpec, fields: list[CfdField] | None = None) -> dict[str
     p.domain_min = tuple(lo - [0.5, 0.5, 0.0])
     p.domain_max = tuple(hi + [0.5, 0.5, 2.0])
     p.seed = spec.seed * 100003 + spec.index
+    p.threads = threads
 
     probes = lo + np.random.default_rng(spec.index).random((3000, 3)) * (hi - lo)
     solid_before = scene.sample_solid_phi(probes)
@@ -254,7 +260,6 @@ def check_invariants(scene, stats, p, probes, solid_before) -> list[str]:
 def tiny_cfd_fields(work: Path, speeds: tuple[float, ...] = (5.0,)) -> list[CfdField]:
     """Steady winds over the test cube (the tests' tiny snappy case, ~10k cells), one per
     inlet speed, solved once and cached as ``work/cfd_<speed>.vti``."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
     from coupler.wind.sample import read_wind_vti, write_wind_vti
     from tests.helpers.wind import CUBE_WIND, cube_case, cube_stl
 
