@@ -1,11 +1,12 @@
-"""Shared fixtures (small cases made from the built-in scenes, with a user's overrides), the
-tiers' markers and the --stress-all option."""
+"""Shared fixtures (small cases made from the built-in scenes, with a user's overrides; a small
+real filesystem), the tiers' markers and the --stress-all option."""
 
 from pathlib import Path
 
 import pytest
 
 from tests.helpers.cases import make_case
+from tests.helpers.disk import tmpfs
 
 
 @pytest.fixture
@@ -14,6 +15,13 @@ def case_factory(tmp_path: Path):
         return make_case(tmp_path / (name or scene), scene, overrides)
 
     return factory
+
+
+@pytest.fixture
+def small_fs(tmp_path: Path):
+    """A 64 MB tmpfs mounted for the test (skipped where mounting is not allowed)."""
+    with tmpfs(tmp_path / "fs") as mount:
+        yield mount
 
 
 def pytest_addoption(parser):

@@ -18,7 +18,9 @@ Usage::
 
 from __future__ import annotations
 
+import errno
 import functools
+import io
 import math
 import os
 import re
@@ -113,6 +115,28 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
+def _write_all(out: io.RawIOBase, text: str) -> None:
+    """Write all of ``text``: a short write (a disk filling up) is retried, so the error
+    (ENOSPC) is raised rather than the log's tail silently lost."""
+    data = memoryview(text.encode())
+    while data:
+        written = out.write(data)
+        if not written:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), getattr(out, "name", None))
+        data = data[written:]
+
+
+def disk_error(error: OSError) -> str:
+    """``error``'s reason, with what to do when it is a full or read-only filesystem."""
+    reason = error.strerror or str(error)
+    if error.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS):
+        reason += (
+            "; outputs of completed stages are intact: free space (or make the filesystem "
+            "writable) and continue with `snowdrift run CASE --resume`"
+        )
+    return reason
+
+
 def fatal_message(text: str) -> str | None:
     """The first ``FOAM FATAL`` block of a log, condensed to one line, or None."""
     start = text.find("FOAM FATAL")
@@ -145,9 +169,9 @@ def run_app(
     log = case / (log_name or f"log.{app}")
     cmd = [*mpirun_prefix(np), app, *args, "-parallel"] if np > 1 else [app, *args]
     stopped: str | None = None
-    with open(log, "w") as out:
-        out.write(f"// {' '.join(cmd)}\n")
-        out.flush()
+    # Unbuffered: a write that fails (a full disk) fails at once, not at a later flush.
+    with open(log, "wb", buffering=0) as out:
+        _write_all(out, f"// {' '.join(cmd)}\n")
         # Own session: a watch can stop mpirun and all its ranks with one killpg.
         proc = subprocess.Popen(
             cmd,
@@ -161,14 +185,18 @@ def run_app(
             preexec_fn=functools.partial(_die_with_parent, os.getpid()),
         )
         assert proc.stdout is not None
-        for line in proc.stdout:
-            out.write(line)
-            if watch is not None and stopped is None:
-                stopped = watch(line)
-                if stopped is not None:
-                    out.write(f"// snowdrift: stopped: {stopped}\n")
-                    out.flush()
-                    os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            for line in proc.stdout:
+                _write_all(out, line)
+                if watch is not None and stopped is None:
+                    stopped = watch(line)
+                    if stopped is not None:
+                        _write_all(out, f"// snowdrift: stopped: {stopped}\n")
+                        os.killpg(proc.pid, signal.SIGTERM)
+        except OSError as error:  # the log itself cannot be written: stop the application
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait()
+            raise FoamError(step, case, f"writing {log.name}: {disk_error(error)}", log) from None
         code = proc.wait()
     if stopped is not None:
         raise FoamError(step, case, stopped, log)

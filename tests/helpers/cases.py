@@ -25,6 +25,16 @@ TINY_CUBE = {
 }
 
 
+# The windless scenes at test size: 3 cm voxels, 2 cm of snow in each of two stages (seconds).
+TINY_FLAT = {
+    "snowfall.stages": 2,
+    "snowfall.depth": 0.02,
+    "levelSet.voxelSize": 0.03,
+    "packages.radius": 0.06,
+    "packages.minSlideRadius": 0.04,
+}
+
+
 def make_case(path: Path, scene: str, overrides: dict) -> Path:
     """Write a built-in scene, then edit its snowProperties as a user would (foamlib)."""
     write_scene(path, scene)

@@ -1,6 +1,11 @@
-"""Closed numpy meshes for the snow_core tests (no gmsh): a box and an icosphere."""
+"""Closed numpy meshes for the snow_core tests (no gmsh): a box and an icosphere; and
+meshes written as binary STL, as a CAD export would."""
 
+from pathlib import Path
+
+import meshio
 import numpy as np
+import pytest
 
 
 def box(lo, hi):
@@ -43,3 +48,27 @@ def icosphere(centre, radius, subdivisions=3):
         faces = new
     points = np.array(verts) * radius + np.asarray(centre, float)
     return points, np.array(faces, dtype=np.int32)
+
+
+def write_binary_stl(path: Path, *parts: tuple[np.ndarray, np.ndarray]) -> Path:
+    """(points, triangles) parts as separate shells of one binary STL (float32 coordinates,
+    as an export of unjoined CAD parts)."""
+    points, triangles, offset = [], [], 0
+    for p, t in parts:
+        points.append(np.asarray(p))
+        triangles.append(np.asarray(t) + offset)
+        offset += len(p)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mesh = meshio.Mesh(np.vstack(points), [("triangle", np.vstack(triangles))])
+    meshio.write(path, mesh, file_format="stl", binary=True)
+    return path
+
+
+def surface_refusal(path: Path) -> str:
+    """The message with which the surface loader refuses ``path`` (fails if it accepts)."""
+    from coupler.case.surfaces import SurfaceError, load_closed_surface
+
+    with pytest.raises(SurfaceError) as error:
+        load_closed_surface(path)
+    return str(error.value)

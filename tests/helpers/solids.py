@@ -41,13 +41,15 @@ def knife_edge(length, width, height, size=None):
     return points, triangles
 
 
-def plate(centre, extent, thickness, tilt_deg=0.0, size=None):
+def plate(centre, extent, thickness, tilt_deg=0.0, size=None, axis=(0, 1, 0)):
+    """A box ``extent`` x ``thickness`` centred at ``centre``, turned ``tilt_deg`` about
+    ``axis`` through its centre (a panel, a canopy)."""
     cx, cy, cz = centre
     ex, ey = extent
     shape = Shape(
         "box",
         (cx - ex / 2, cy - ey / 2, cz - thickness / 2),
         (ex, ey, thickness),
-        ((0, 1, 0), tilt_deg) if tilt_deg else None,
+        (tuple(axis), tilt_deg) if tilt_deg else None,
     )
     return mesh_object([shape], size or max(ex, ey) / 4)

@@ -5,12 +5,14 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-import meshio
+import numpy as np
+import pyvista as pv
 
 from coupler.case.scenes import Shape, box, ground, mesh_object
 from coupler.config import Wind
 from coupler.wind.case import WindCase
 from coupler.wind.domain import Padding
+from tests.helpers.meshes import write_binary_stl
 
 # The cube scene (Oikawa / Tominaga) at test size: 3 m/s at 1 m, z0 = 0.2 mm.
 CUBE_WIND = Wind(
@@ -27,10 +29,7 @@ CUBE_SCENE = ((-1.0, -1.0, -0.5), (2.0, 1.0, 1.0))  # slab bbox, cube top at z =
 
 def write_stl(path: Path, shapes: list[Shape], mesh_size: float) -> Path:
     """Closed union of ``shapes`` (gmsh) as a binary STL."""
-    points, triangles = mesh_object(shapes, mesh_size)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    meshio.write(path, meshio.Mesh(points, [("triangle", triangles)]), binary=True)
-    return path
+    return write_binary_stl(path, mesh_object(shapes, mesh_size))
 
 
 def cube_stl(path: Path) -> Path:
@@ -46,3 +45,15 @@ def cube_case(case_dir: Path, np: int = 1, **wind: object) -> WindCase:
     wc.padding = CUBE_PADDING
     wc.prepare(*CUBE_SCENE)
     return wc
+
+
+def cell_fields(grid: pv.DataSet, u: np.ndarray, k: np.ndarray) -> pv.MultiBlock:
+    """``grid`` with cell fields U and k (and C, the cell centres) as OpenFOAM's VTK reader
+    gives a time directory: an internalMesh block and no boundary patches."""
+    grid = grid.cast_to_unstructured_grid() if not isinstance(grid, pv.UnstructuredGrid) else grid
+    grid = grid.copy()
+    if "C" not in grid.cell_data:
+        grid.cell_data["C"] = np.asarray(grid.cell_centers().points, dtype=np.float64)
+    grid.cell_data["U"] = u
+    grid.cell_data["k"] = k
+    return pv.MultiBlock({"internalMesh": grid, "boundary": pv.MultiBlock()})

@@ -10,7 +10,9 @@ from pathlib import Path
 import meshio
 import numpy as np
 import pytest
+import pyvista as pv
 
+import coupler.case.checks as checks
 import coupler.output.stage
 from coupler.case.layout import SURFACE_NAME
 from coupler.case.scenes import Shape, mesh_object, scene_names, write_scene
@@ -21,36 +23,30 @@ from coupler.case.surfaces import (
     load_closed_surface,
     self_intersections,
 )
+from coupler.cli import main
 from coupler.config import load_properties
 from coupler.errors import RunError
 from coupler.loop.stages import run_case
-from tests.helpers.meshes import box
-
-TINY = {
-    "snowfall.stages": 2,
-    "snowfall.depth": 0.02,
-    "levelSet.voxelSize": 0.03,
-    "packages.radius": 0.06,
-    "packages.minSlideRadius": 0.04,
-}
+from tests.helpers.cases import TINY_FLAT
+from tests.helpers.meshes import box, write_binary_stl
 
 
 def test_source_outside_a_windless_scene_is_rejected(case_factory):
-    case = case_factory("flat", **TINY, **{"snowfall.source.origin": [10.0, 10.0, 1.0]})
+    case = case_factory("flat", **TINY_FLAT, **{"snowfall.source.origin": [10.0, 10.0, 1.0]})
     with pytest.raises(RunError, match="snowfall.source.*no package could land"):
         run_case(case, show_progress=False)
     assert not (case / "snow").exists()
 
 
 def test_source_below_the_scene_is_rejected(case_factory):
-    case = case_factory("flat", **TINY, **{"snowfall.source.origin": [-1.0, -1.0, -3.0]})
+    case = case_factory("flat", **TINY_FLAT, **{"snowfall.source.origin": [-1.0, -1.0, -3.0]})
     with pytest.raises(RunError, match="below the bottom of the scene"):
         run_case(case, show_progress=False)
 
 
 def test_resume_refuses_changed_inputs_and_foreign_vdb(case_factory):
-    case = case_factory("flat", **{**TINY, "snowfall.stages": 3})
-    other = case_factory("flat", name="other", **TINY, **{"seed": 7})
+    case = case_factory("flat", **{**TINY_FLAT, "snowfall.stages": 3})
+    other = case_factory("flat", name="other", **TINY_FLAT, **{"seed": 7})
     run_case(other, show_progress=False)
     stats_file = case / "snow" / "stats.json"
     run_case(case, show_progress=False)
@@ -72,7 +68,7 @@ def test_resume_refuses_changed_inputs_and_foreign_vdb(case_factory):
 
 
 def test_disk_full_keeps_earlier_stages_and_resume_completes(case_factory, monkeypatch):
-    case = case_factory("flat", **TINY)
+    case = case_factory("flat", **TINY_FLAT)
     real_write = coupler.output.stage.write_mesh
     calls = {"n": 0}
 
@@ -128,13 +124,7 @@ def test_empty_and_non_manifold_surfaces_are_rejected(tmp_path: Path):
 
 def _write_boxes(path: Path, *boxes) -> Path:
     """Several boxes as separate shells of one STL, as a CAD export of unjoined parts does."""
-    points, triangles = [], []
-    for lo, hi in boxes:
-        p, t = box(lo, hi)
-        triangles.append(t + sum(len(q) for q in points))
-        points.append(p)
-    meshio.write(path, meshio.Mesh(np.vstack(points), [("triangle", np.vstack(triangles))]))
-    return path
+    return write_binary_stl(path, *(box(lo, hi) for lo, hi in boxes))
 
 
 def test_overlapping_boxes_in_one_stl_are_rejected_with_the_file_and_the_fix(tmp_path: Path):
@@ -154,7 +144,7 @@ def test_overlapping_boxes_in_one_stl_are_rejected_with_the_file_and_the_fix(tmp
 
 
 def test_self_intersecting_surface_stops_a_run_before_any_work(case_factory):
-    case = case_factory("flat", **TINY)
+    case = case_factory("flat", **TINY_FLAT)
     # A hut sunk into the ground slab, exported with the ground as one unjoined file.
     _write_boxes(
         case / "constant" / "triSurface" / "ground.stl",
@@ -197,3 +187,59 @@ def test_the_coupler_cfd_surface_is_not_checked_for_self_intersection(tmp_path: 
     load_closed_surface(path)  # adaptive volumeToMesh output may cross by a fraction of a voxel
     with pytest.raises(SurfaceError, match="intersects itself"):
         load_closed_surface(path, check_self_intersection=True)
+
+
+@pytest.mark.parametrize("factor, hint", [(1000.0, "millimetres"), (0.001, "Scale it by 1000")])
+def test_model_in_the_wrong_unit(case_factory, factor, hint):
+    case = case_factory("flat", **TINY_FLAT)
+    path = case / TRI_SURFACE_DIR / "ground.stl"
+    mesh = pv.read(path)
+    mesh.points *= factor
+    mesh.save(path)
+    with pytest.raises(RunError, match=f"objects.ground \\(ground.stl\\) is .*{hint}"):
+        run_case(case, show_progress=False)
+    assert not (case / "snow").exists()
+
+
+def test_object_out_of_the_windless_source_reach(case_factory):
+    case = case_factory("flat", **TINY_FLAT)
+    far = mesh_object([Shape("box", (6.0, 0.0, 0.0), (0.5, 0.5, 0.5))], 0.25)
+    write_binary_stl(case / TRI_SURFACE_DIR / "far.stl", far)
+    text = (case / "constant" / "snowProperties").read_text()
+    text = text.replace("objects\n{", "objects\n{\n    far { surface far.stl; }", 1)
+    (case / "constant" / "snowProperties").write_text(text)
+    assert "far" in load_properties(case).objects
+    with pytest.raises(RunError, match="objects.far \\(far.stl.*outside snowfall.source"):
+        run_case(case, show_progress=False)
+
+
+def test_more_ranks_than_cores_needs_a_hostfile(case_factory, monkeypatch, caplog):
+    for name in checks.HOSTFILE_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    cores = os.cpu_count() or 1
+    case = case_factory("flat", **TINY_FLAT)
+    assert main(["run", str(case), "--np", str(cores + 1)]) == 2
+    assert f"--np {cores + 1} is more than this machine's {cores} cores" in caplog.text
+    assert "hostfile" in caplog.text
+    assert not (case / "snow").exists()
+    checks.check_ranks(cores)  # up to the cores: fine
+    monkeypatch.setenv(checks.HOSTFILE_VARIABLES[0], "/etc/hosts")
+    checks.check_ranks(cores + 1)  # other machines named: fine
+
+
+def test_case_written_by_a_newer_version(case_factory):
+    case = case_factory("flat", **TINY_FLAT)
+    snow = case / "snow"
+    snow.mkdir()
+    stats = {"case": "flat", "caseFormat": checks.CASE_FORMAT + 1, "stages": [{"stage": 0}]}
+    (snow / "stats.json").write_text(json.dumps(stats))
+    with pytest.raises(RunError, match="stats.json: written by a newer Snowdrift"):
+        run_case(case, resume=True, show_progress=False)
+    assert json.loads((snow / "stats.json").read_text()) == stats  # left as it was
+
+
+def test_runs_record_their_case_format(case_factory):
+    case = case_factory("flat", **{**TINY_FLAT, "snowfall.stages": 1})
+    stats = run_case(case, show_progress=False)
+    assert stats["caseFormat"] == checks.CASE_FORMAT
+    assert json.loads((case / "snow" / "stats.json").read_text())["caseFormat"] == 1

@@ -1,6 +1,8 @@
-"""The windless stage loop end to end: outputs load in pyvista, volumes close, resume is exact."""
+"""The windless stage loop end to end: outputs load in pyvista, volumes close, resume is exact,
+and one run per case (a second refuses at once, a killed run's lock is stale)."""
 
 import json
+import logging
 import os
 import signal
 import subprocess
@@ -12,8 +14,11 @@ import numpy as np
 import pytest
 import pyvista as pv
 
+from coupler.case.lock import LOCK_FILE
+from coupler.cli import main
 from coupler.errors import RunError
 from coupler.loop.stages import run_case
+from tests.helpers.cases import TINY_FLAT
 from tests.helpers.volumes import closes
 
 STILL_AIR = {
@@ -109,3 +114,38 @@ def test_resume_after_sigkill_ends_where_an_uninterrupted_run_ends(case_factory)
         da = pv.read(whole / "snow" / f"stage_{stage:04d}" / "depth.vti").point_data["depth"]
         db = pv.read(killed / "snow" / f"stage_{stage:04d}" / "depth.vti").point_data["depth"]
         np.testing.assert_array_equal(da, db)
+
+
+def wait_for_lock(case: Path, pid: int, timeout: float = 60.0) -> None:
+    lock = case / LOCK_FILE
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if lock.is_file() and lock.read_text().startswith(f"{pid}\n"):
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"run {pid} never took the lock")
+
+
+def test_second_run_refuses_at_once_and_a_killed_run_leaves_a_stale_lock(case_factory, caplog):
+    case = case_factory("flat", **{**TINY_FLAT, "snowfall.stages": 6})
+    first = _run_cli(case)
+    try:
+        wait_for_lock(case, first.pid)
+        start = time.monotonic()
+        with pytest.raises(RunError, match=f"process {first.pid} .*already working on this case"):
+            run_case(case, show_progress=False)
+        assert time.monotonic() - start < 2.0  # at once: before loading any surface
+        assert main(["clean", str(case)]) == 2  # nor can a clean pull the case away
+        assert f"process {first.pid}" in caplog.text and f"kill {first.pid}" in caplog.text
+    finally:
+        os.killpg(first.pid, signal.SIGKILL)
+        first.wait()
+    # The kernel dropped the killed run's flock; its PID is still in the file.
+    assert (case / LOCK_FILE).read_text().startswith(f"{first.pid}\n")
+    with caplog.at_level(logging.INFO, logger="snowdrift"):
+        stats = run_case(case, resume=True, show_progress=False)
+    assert f"stale lock {case / LOCK_FILE} of process {first.pid}" in caplog.text
+    assert [s["stage"] for s in stats["stages"]] == list(range(6))
+    saved = json.loads((case / "snow" / "stats.json").read_text())
+    assert [s["stage"] for s in saved["stages"]] == list(range(6))
+    assert not (case / LOCK_FILE).exists()  # a finished run leaves no lock

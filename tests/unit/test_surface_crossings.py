@@ -10,9 +10,6 @@ with the file, the count and the place.
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import meshio
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
@@ -21,29 +18,14 @@ from hypothesis import strategies as st
 from coupler.case.scenes import Shape, mesh_object
 from coupler.case.surfaces import (
     CROSSING_DEPTH,
-    SurfaceError,
     crossing_depths,
     load_closed_surface,
     self_intersections,
 )
+from tests.helpers.meshes import surface_refusal, write_binary_stl
+from tests.helpers.solids import plate
 
-
-def write_binary_stl(path: Path, *parts: tuple[np.ndarray, np.ndarray]) -> Path:
-    """Parts as separate shells of one binary STL (an export of unjoined CAD parts)."""
-    points, triangles, offset = [], [], 0
-    for p, t in parts:
-        points.append(p)
-        triangles.append(t + offset)
-        offset += len(p)
-    mesh = meshio.Mesh(np.vstack(points), [("triangle", np.vstack(triangles))])
-    meshio.write(path, mesh, file_format="stl", binary=True)
-    return path
-
-
-def tilted_box(thickness, axis, degrees, size, centre=(0.0, 0.0, 2.0), extent=(1.0, 1.0)):
-    lo = (centre[0] - extent[0] / 2, centre[1] - extent[1] / 2, centre[2] - thickness / 2)
-    shape = Shape("box", lo, (extent[0], extent[1], thickness), (tuple(axis), degrees))
-    return mesh_object([shape], size)
+UP = (0.0, 0.0, 2.0)  # a 1 m x 1 m plate's centre 2 m up (a canopy, a panel)
 
 
 @pytest.mark.parametrize(
@@ -53,7 +35,7 @@ def tilted_box(thickness, axis, degrees, size, centre=(0.0, 0.0, 2.0), extent=(1
     [(0.05, 70, 0.05), (0.2, 70, 0.05), (0.05, 30, 0.25), (0.05, 45, 0.25), (0.05, 70, 0.25)],
 )
 def test_reported_tilted_plates_are_accepted(tmp_path, thickness, degrees, size):
-    path = write_binary_stl(tmp_path / "plate.stl", tilted_box(thickness, (0, 1, 0), degrees, size))
+    path = write_binary_stl(tmp_path / "plate.stl", plate(UP, (1, 1), thickness, degrees, size))
     points, triangles = load_closed_surface(path)
     assert len(triangles) > 200
 
@@ -77,15 +59,9 @@ unit_axis = st.tuples(*[st.floats(-1.0, 1.0)] * 3).filter(lambda v: np.linalg.no
 @example(thickness=1.0, axis=(0.3, -0.8, 0.5), degrees=123.0, size=0.2)
 @example(thickness=0.05, axis=(0.0, 0.0, 1.0), degrees=17.0, size=0.05)
 def test_rotated_thin_boxes_are_accepted(tmp_path, thickness, axis, degrees, size):
-    path = write_binary_stl(tmp_path / "box.stl", tilted_box(thickness, axis, degrees, size))
+    path = write_binary_stl(tmp_path / "box.stl", plate(UP, (1, 1), thickness, degrees, size, axis))
     points, triangles = load_closed_surface(path)
     assert len(self_intersections(points, triangles)) == 0
-
-
-def rejected(path: Path) -> str:
-    with pytest.raises(SurfaceError) as error:
-        load_closed_surface(path)
-    return str(error.value)
 
 
 def where(message: str) -> tuple[np.ndarray, np.ndarray]:
@@ -98,9 +74,9 @@ def where(message: str) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("degrees", [0.0, 37.0])
 def test_overlapping_boxes_are_refused_with_file_count_and_place(tmp_path, degrees):
-    a = tilted_box(0.3, (1, 1, 0), degrees, 0.1, centre=(0.0, 0.0, 1.0))
-    b = tilted_box(0.3, (1, 1, 0), degrees, 0.1, centre=(0.4, 0.3, 1.1))
-    message = rejected(write_binary_stl(tmp_path / "two.stl", a, b))
+    a = plate((0.0, 0.0, 1.0), (1.0, 1.0), 0.3, degrees, 0.1, axis=(1, 1, 0))
+    b = plate((0.4, 0.3, 1.1), (1.0, 1.0), 0.3, degrees, 0.1, axis=(1, 1, 0))
+    message = surface_refusal(write_binary_stl(tmp_path / "two.stl", a, b))
     assert "two.stl: the surface intersects itself" in message
     count = int(message.split("itself (", 1)[1].split(" of ", 1)[0])
     assert count >= 8
@@ -111,13 +87,13 @@ def test_overlapping_boxes_are_refused_with_file_count_and_place(tmp_path, degre
 
 
 def test_a_surface_folded_through_itself_is_refused(tmp_path):
-    points, triangles = tilted_box(0.4, (0, 0, 1), 0.0, 0.1, centre=(0.0, 0.0, 1.0))
+    points, triangles = plate((0.0, 0.0, 1.0), (1.0, 1.0), 0.4, 0.0, 0.1, axis=(0, 0, 1))
     # Push the top vertex nearest the centre down through the bottom face.
     top = np.flatnonzero(np.isclose(points[:, 2], 1.2))
     centre = top[np.argmin(np.linalg.norm(points[top, :2], axis=1))]
     points = points.copy()
     points[centre, 2] = 0.6
-    message = rejected(write_binary_stl(tmp_path / "folded.stl", (points, triangles)))
+    message = surface_refusal(write_binary_stl(tmp_path / "folded.stl", (points, triangles)))
     assert "folded.stl: the surface intersects itself" in message
     lo, hi = where(message)
     assert np.all(np.abs(lo[:2]) < 0.3) and np.all(np.abs(hi[:2]) < 0.3)  # around the vertex
@@ -125,8 +101,8 @@ def test_a_surface_folded_through_itself_is_refused(tmp_path):
 
 def test_a_sunk_hut_is_refused(tmp_path):
     slab = mesh_object([Shape("box", (-2.0, -2.0, -0.5), (4.0, 4.0, 0.5))], 0.25)
-    hut = tilted_box(0.8, (0, 0, 1), 30.0, 0.1, centre=(0.3, -0.2, 0.2), extent=(1.0, 0.7))
-    message = rejected(write_binary_stl(tmp_path / "site.stl", slab, hut))
+    hut = plate((0.3, -0.2, 0.2), (1.0, 0.7), 0.8, 30.0, 0.1, axis=(0, 0, 1))
+    message = surface_refusal(write_binary_stl(tmp_path / "site.stl", slab, hut))
     assert "site.stl: the surface intersects itself" in message
     lo, hi = where(message)
     assert lo[2] >= -0.5 - 1e-6 and hi[2] <= 0.6  # the hut's walls crossing the slab's top
@@ -141,7 +117,7 @@ def test_crossing_depth_threshold(tmp_path, factor, refused):
     b = mesh_object([Shape("box", (1.0 - sink, 0.25, 0.25), (1.0, 0.5, 0.5))], 0.5)
     path = write_binary_stl(tmp_path / "touch.stl", a, b)
     if refused:
-        assert "touch.stl: the surface intersects itself" in rejected(path)
+        assert "touch.stl: the surface intersects itself" in surface_refusal(path)
     else:
         load_closed_surface(path)
 

@@ -15,6 +15,7 @@ import pyvista as pv
 
 import coupler.wind.sample as ws
 from coupler.errors import RunError
+from tests.helpers.wind import cell_fields
 
 
 def tet_mesh(seed: int = 3, n: int = 300) -> pv.UnstructuredGrid:
@@ -22,13 +23,6 @@ def tet_mesh(seed: int = 3, n: int = 300) -> pv.UnstructuredGrid:
     grid = pv.PolyData(rng.uniform(0.0, 1.0, (n, 3))).delaunay_3d()
     grid.cell_data["C"] = np.asarray(grid.cell_centers().points, dtype=np.float64)
     return grid
-
-
-def with_fields(grid: pv.UnstructuredGrid, k: np.ndarray, u: np.ndarray) -> pv.MultiBlock:
-    grid = grid.copy()
-    grid.cell_data["k"] = k
-    grid.cell_data["U"] = u
-    return pv.MultiBlock({"internalMesh": grid, "boundary": pv.MultiBlock()})
 
 
 def sample_ranges(data: pv.MultiBlock, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -49,7 +43,7 @@ def steep_layer() -> pv.MultiBlock:
     z = grid.cell_data["C"][:, 2]
     k = 0.01 + 5.0 * np.exp(-(((z - 0.1) / 0.05) ** 2))  # a thin peak over a floor of 0.01
     u = np.column_stack([k, -k, np.zeros_like(k)])
-    return with_fields(grid, k, u)
+    return cell_fields(grid, u, k)
 
 
 def test_unlimited_fit_undershoots_limited_fit_stays_in_range(monkeypatch):
@@ -82,7 +76,7 @@ def test_linear_field_exact_inside_the_hull_of_its_samples():
     c = grid.cell_data["C"]
     k = 2.0 + c @ np.array([0.5, -1.0, 0.25])
     u = 1.0 + c @ np.array([[0.3, 0.1, 0.0], [0.0, -0.4, 0.2], [0.1, 0.0, 0.5]]).T
-    data = with_fields(grid, k, u)
+    data = cell_fields(grid, u, k)
     out = ws.cell_to_point_linear(data, ("U", "k"))
     points = np.asarray(grid.points)
     # Points well inside the cloud are surrounded by their cells' centroids.
