@@ -203,7 +203,7 @@ def run_app(
     text = log.read_text(errors="replace")
     fatal = fatal_message(text)
     if fatal is not None:
-        raise FoamError(step, case, fatal, log)
+        raise FoamError(step, case, fatal + full_disk_note(case), log)
     # Every log names sigFpe in its header; only a trapped exception prints the handler.
     if "sigFpe::sigHandler" in text:
         reason = "floating point exception (the run diverged)"
@@ -212,8 +212,28 @@ def run_app(
             reason += f"; last {courant[-1].strip()} (is deltaT too large?)"
         raise FoamError(step, case, reason, log)
     if code != 0:
-        raise FoamError(step, case, f"{app} exited with code {code}", log)
+        raise FoamError(step, case, f"{app} exited with code {code}{full_disk_note(case)}", log)
     return log
+
+
+FULL_DISK_BYTES = 1 << 20  # less free than this after a failed write: the disk is full
+
+
+def full_disk_note(case: Path) -> str:
+    """Why an application failed when it is the filesystem's fault: OpenFOAM reports a failed
+    write as an IOstream error naming the file, not the errno. '' when there is room."""
+    try:
+        fs = os.statvfs(case)
+    except OSError:
+        return ""
+    if fs.f_flag & os.ST_RDONLY:
+        cause = OSError(errno.EROFS, os.strerror(errno.EROFS))
+    elif fs.f_bavail * fs.f_frsize < FULL_DISK_BYTES:
+        cause = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    else:
+        return ""
+    free = fs.f_bavail * fs.f_frsize // 1024
+    return f" [the filesystem of {case} has {free} kB free: {disk_error(cause)}]"
 
 
 _NUMBER = r"([-+]?(?:\d+\.?\d*(?:[eE][-+]?\d+)?|nan|inf|-nan))"
