@@ -92,8 +92,10 @@ class Monitor:
                 return
             buffer += chunk.decode(errors="replace")
             *parts, buffer = re.split(r"[\r\n]", buffer)
-            for part in parts:
-                self.text.append(part)
+            self.text += parts
+            # tqdm ends a redraw with no newline ("\r" starts the next one): the bar now on
+            # screen is the unfinished tail, and during the wind nothing follows it for long.
+            for part in [*parts, buffer]:
                 for stage, name in POSTFIX.findall(part):
                     self.postfix = (int(stage), name.strip())
 
