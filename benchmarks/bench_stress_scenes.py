@@ -84,10 +84,8 @@ class Progress:
         elapsed = time.perf_counter() - self.start
         ran = done - self.first
         left = (self.total - done) * elapsed / ran if ran else float("nan")
-        return (
-            f"{done}/{self.total} scenes ({ran} in this run), {elapsed:.0f} s, "
-            f"ETA {left / 60:.0f} min"
-        )
+        eta = f"{left:.0f} s" if left < 120 else f"{left / 60:.0f} min"
+        return f"{done}/{self.total} scenes ({ran} in this run), {elapsed:.0f} s, ETA {eta}"
 
     def show(self, done: int) -> None:
         if (done - self.first) % self.every == 0 or done == self.total:
@@ -109,6 +107,9 @@ def run_scenes(args: argparse.Namespace, out: Path, done: dict) -> None:
         def record(index: int, result: dict) -> None:
             spec = scene_spec(args.seed, index, len(CFD_SPEEDS))
             row = {"seed": args.seed, "index": index, "label": spec.label(), **result}
+            # Finished, but over the cap (its result was read late, while a worker started).
+            if row["seconds"] > args.cap and not row["failures"]:
+                row["failures"] = [f"timeout: {row['seconds']:.1f} s, over {args.cap:g} s"]
             done[index] = row
             log.write(json.dumps(row) + "\n")
             log.flush()
