@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "snow_core/scene.h"
+#include "snow_core/stage_params.h"
 
 namespace snow {
 
