@@ -147,20 +147,18 @@ void PackageDeposition::poolCrumb(double volume, const Vec3d& at, const Vec3d& n
   // Crumbs go out as one slide package once they make a quarter of a minimum one.
   ledger_.addCrumb(volume, at, n);
   if (ledger_.crumbs().volume >= 0.25 * vMin_) {
-    const VolumeLedger::Crumbs c = ledger_.crumbs();
+    const VolumeLedger::Crumbs c = ledger_.takeCrumbs();
     spawn_(Rest{c.volume, c.at, c.normal, x1, generation, false});
-    ledger_.clearCrumbs();
   }
 }
 
 void PackageDeposition::releaseCrumbs() {
-  const VolumeLedger::Crumbs c = ledger_.crumbs();
-  if (!(c.volume > 0.0)) return;
+  if (!(ledger_.crumbs().volume > 0.0)) return;
+  const VolumeLedger::Crumbs c = ledger_.takeCrumbs();
   if (c.volume >= 1e-3 * vMin_)
     spawn_(Rest{c.volume, c.at, c.normal, p_.minSlideRadius, 1, false});
   else
     ledger_.discard(c.volume);
-  ledger_.clearCrumbs();
 }
 
 }  // namespace snow

@@ -120,6 +120,23 @@ def test_sphere_discarded_below_one_percent(spheres, temperature):
     assert stats.packed <= stats.deposited
 
 
+def test_pool_slides_past_max_generations_close_the_ledger():
+    # With max_generations = 1 every rest of a slide package's deposit is packed, and so is the
+    # crumb pool when it goes out with such a rest's generation. A packing gains 90-100 % of
+    # its volume and pools the rest again; that rest must stay pooled and go out later, or the
+    # books no longer close (they were off by 4e-6 of the emitted volume when the pool was
+    # emptied after its slide instead of before). 1e-12: the ledger's sums over ~10^3 volumes
+    # round to ~1e-14 (measured 0 here, 3e-16 with the default max_generations).
+    scene = sc.Scene(voxel_size=0.03, half_width=3)
+    scene.add_object("ground", *box((-0.8, -0.8, -0.2), (0.8, 0.8, 0.0)), 0.5)
+    scene.add_object("sphere", *icosphere((0, 0, 0.3), 0.25, 3), 0.5)
+    p = make_params(0.05, (-0.4, -0.4, 0.8), (0.8, 0, 0), (0, 0.8, 0), radius=0.05,
+                    temperature=-8.0, voxel=0.03, seed=3, threads=2, max_generations=1)  # fmt: skip
+    stats = scene.run_stage(CALM, p)
+    assert stats.packedPackages > 100  # measured 339: the packing path is well exercised
+    assert closes(stats) < 1e-12
+
+
 def test_packed_rests_lie_in_the_wedge_under_the_sphere():
     # Where the sphere rests on the ground the gap between them is thinner than a voxel: the
     # rests that find no stable place there are packed, not discarded, and it is there they go.

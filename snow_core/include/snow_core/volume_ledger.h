@@ -53,7 +53,14 @@ class VolumeLedger {
     crumbs_.normal = normal;
   }
   const Crumbs& crumbs() const { return crumbs_; }
-  void clearCrumbs() { crumbs_.volume = 0.0; }
+  /// Empty the pool and return what it held. Take the crumbs before sending them out: a rest
+  /// past maxGenerations is packed on the way, and what its packing leaves goes back into the
+  /// pool (pack()), where it must stay.
+  Crumbs takeCrumbs() {
+    const Crumbs c = crumbs_;
+    crumbs_.volume = 0.0;
+    return c;
+  }
 
   double deposited() const { return deposited_; }
   /// The volumes of a settled stage: the debt left over is volume the grid created, booked
