@@ -90,8 +90,10 @@ std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::relax(
 }
 
 std::vector<Coord> LocalLevelSetUpdater::steepVoxels(const Vec3d& up, double cosT) {
-  // Interface voxels facing up, steeper than the bound (central-difference normal, the one the
-  // collision test and the slope measure read).
+  // Interface voxels steeper than the bound (central-difference normal, the one the collision
+  // test and the slope measure read), facing up or not: a vertical or overhanging face of snow
+  // (a deposit hanging over a solid's edge) has air under it, and is cut back like any other.
+  // A solid's own faces are interface voxels too, but the erosion never goes below a solid.
   auto uni = [&](const Coord& c) { return others(acc_.size(), c); };
   std::vector<Coord> seeds;
   for (const Coord& c : recent_) {
@@ -102,7 +104,7 @@ std::vector<Coord> LocalLevelSetUpdater::steepVoxels(const Vec3d& up, double cos
     const double gl = g.length();
     if (!(gl > 1e-9)) continue;
     const double nu = g.dot(up) / gl;
-    if (nu > 0.0 && nu < cosT) seeds.push_back(c);
+    if (nu < cosT) seeds.push_back(c);
   }
   return seeds;
 }
@@ -155,6 +157,9 @@ std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::writeErosion(
         acc_[g].setValueOff(ch.ijk, w);
       else
         acc_[g].setValueOn(ch.ijk, nv);
+      // The cut is new surface: the next relax() checks it (a face taller than the cone is
+      // shaved a layer per pass).
+      if (trackRecent_) recent_.push_back(ch.ijk);
     }
     const double lost = (heaviside(before) - heaviside(uni(ch.ijk))) * dx_ * dx_ * dx_;
     if (!(lost > 0.0)) continue;

@@ -15,6 +15,8 @@ constexpr double kPi = 3.14159265358979323846;
 // of repose by more than its scatter on a resolved face (an exact cone reads +0.4..+1.8 deg,
 // test_core_scene), and cuts down to the angle of repose itself.
 constexpr double kAvalancheTriggerRad = 2.5 * kPi / 180.0;
+// Relaxation passes after an update at most (each shaves a face by the cone's depth).
+constexpr int kRelaxPasses = 64;
 
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) {
@@ -123,11 +125,21 @@ void PackageDeposition::avalanche() {
   // slope comes down (thesis §3.4.2's slide packages carry it): the level set loses it, the
   // packages take exactly that volume, so the bookkeeping stays closed.
   const double alpha = 0.5 * kPi - thetaAorRad_, x1 = p_.packageRadius;
-  std::vector<LocalLevelSetUpdater::Removal> removals;
-  arena_.execute([&] {
-    removals = updater_.relax(solids_, down_, alpha, kAvalancheTriggerRad, p_.avalancheDepth * x1,
-                              2.0 * x1);
-  });
+  // One pass cuts faces up to the cone's depth and shaves taller ones by a layer, and its cut
+  // is itself checked by the next pass: pass until nothing is removed.
+  for (int pass = 0; pass < kRelaxPasses; ++pass) {
+    std::vector<LocalLevelSetUpdater::Removal> removals;
+    arena_.execute([&] {
+      removals = updater_.relax(solids_, down_, alpha, kAvalancheTriggerRad, p_.avalancheDepth * x1,
+                                2.0 * x1);
+    });
+    if (removals.empty()) break;
+    reEmit(removals);
+  }
+}
+
+void PackageDeposition::reEmit(const std::vector<LocalLevelSetUpdater::Removal>& removals) {
+  const double x1 = p_.packageRadius;
   for (const auto& r : removals) {
     ledger_.avalanche(r.volume);
     ++stats_.avalanches;

@@ -58,9 +58,10 @@ class LocalLevelSetUpdater {
   /// that cone, phi' = max(phi, max over the cone of phi), never below the solids @a solids (one
   /// per snow grid, the same order): slopes within the bound are left as they are; steeper faces
   /// lower than @a height are cut to the repose slope from their foot, taller ones shaved by a
-  /// layer. Evaluated only above the over-steep interface voxels (up-facing, steeper than
-  /// alphaRad + @a triggerRad) of the written region, in the up-pointing cone where the erosion
-  /// can act.
+  /// layer. Evaluated only above the over-steep interface voxels (steeper than alphaRad +
+  /// @a triggerRad, up-facing or not) of the written region, in the up-pointing cone where the
+  /// erosion can act. The voxels it cuts count as written for the next call, so calling it
+  /// again until it removes nothing brings every face it touched to the repose slope.
   /// @details phi' stays 1-Lipschitz and never over-estimates the distance to the eroded
   /// surface outside nor the depth inside (the same bound the deposits' min keeps), so no
   /// renormalisation follows. Returns the lost volume (measured as the deposits' gain is),
@@ -86,7 +87,7 @@ class LocalLevelSetUpdater {
     float value;
   };
   double write(const Deposit& d, std::vector<Rec>& recs, std::vector<Coord>& touched);
-  /// relax(): the recent interface voxels facing @a up steeper than acos(@a cosT).
+  /// relax(): the recent interface voxels whose normal is further than acos(@a cosT) from @a up.
   std::vector<Coord> steepVoxels(const Vec3d& up, double cosT);
   /// relax(): max of phi over @a cone at each of @a voxels, where it exceeds phi.
   std::vector<Change> coneErosion(const std::vector<Coord>& voxels,
@@ -104,7 +105,7 @@ class LocalLevelSetUpdater {
   std::vector<FloatGrid::Accessor> acc_;
   double dx_, w_;
   std::vector<std::vector<Coord>> changed_;
-  std::vector<Coord> recent_;  // written since the last relax() (all objects)
+  std::vector<Coord> recent_;  // written (or cut by relax()) since the last relax(), all objects
   bool trackRecent_ = false;
   size_t written_ = 0, renormalized_ = 0;
 };

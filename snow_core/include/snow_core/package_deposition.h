@@ -65,6 +65,8 @@ class PackageDeposition {
 
  private:
   void avalanche();
+  /// Book what the relaxation took off and send it back out as slide packages.
+  void reEmit(const std::vector<LocalLevelSetUpdater::Removal>& removals);
   void poolCrumb(double volume, const Vec3d& at, const Vec3d& n, double x1, int generation);
 
   Scene& scene_;

@@ -1,0 +1,54 @@
+"""Six generated scenes (benchmarks/stress_scenes.py, series 2026) that once broke the
+free-snow slope bound, max slope <= 90° - θ_AOR + 5°, now keep it and every other invariant.
+
+All have few updates and big packages for their voxel, so one deposit or one relaxation
+shapes most of their snow:
+
+- a deposit near a solid's edge, lowered by the eps shift, hangs over the edge: snow with air
+  under it (scene 30: a sheet on the ground slab's side, 87° against 83.8°). The repose
+  relaxation was seeded at up-facing faces only, so it never saw the vertical and overhanging
+  faces; now every face steeper than the bound seeds it;
+- the relaxation cuts a face only as deep as its cone and leaves the cut itself steep above a
+  solid's edge (scene 729: 67° after the deposits, 88° after the relaxation, against 71.9°).
+  It now checks its own cut, pass after pass, until it removes nothing.
+
+Measured after the fix: 75.3° (30), 56.9° (126), 80.8° (702), 52.4° (714), 67.0° (729),
+52.7° (824), each under its bound; the 5° tolerance is the scatter of the central-difference
+normal on a resolved repose face (an exact cone reads up to +1.8°) with margin.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmarks.stress_scenes import run_scene, scene_spec, tiny_cfd_fields
+
+SEED = 2026
+FIELDS = (3.0, 8.0)  # the benchmark's two CFD winds: the series' scenes depend on the count
+CALM_OR_UNIFORM = (30, 126, 702, 714, 729)
+CFD = (824,)  # a bowl at -31.5 °C in the CFD wind (89.0° against 58.4° before)
+
+
+@pytest.fixture(scope="module")
+def fields(tmp_path_factory):
+    return tiny_cfd_fields(tmp_path_factory.mktemp("cfd"), FIELDS)
+
+
+def check(index: int, fields: list) -> None:
+    spec = scene_spec(SEED, index, len(FIELDS))
+    result = run_scene(spec, fields)
+    assert result["failures"] == [], spec.label()
+    assert result["stats"]["deposited"] > 0.0, spec.label()
+
+
+@pytest.mark.parametrize("index", CALM_OR_UNIFORM)
+def test_scene_keeps_the_slope_bound(index):
+    assert scene_spec(SEED, index, len(FIELDS)).wind in ("calm", "uniform")
+    check(index, [])
+
+
+@pytest.mark.cfd
+@pytest.mark.parametrize("index", CFD)
+def test_cfd_scene_keeps_the_slope_bound(index, fields):
+    assert scene_spec(SEED, index, len(FIELDS)).wind == "cfd"
+    check(index, fields)
