@@ -110,7 +110,19 @@ class Wind:
     direction: Vector = key("direction", (1.0, 0.0, 0.0), VectorOf3(nonzero=True), "", "z is up")
     reference_height: float = key("referenceHeight", 10.0, POSITIVE, "m", "Zref")
     roughness: float = key(
-        "roughness", 0.01, Real(0.0, 10.0, lo_open=True), "m", "aerodynamic roughness z0"
+        "roughness",
+        0.01,
+        Real(0.0, 10.0, lo_open=True),
+        "m",
+        "aerodynamic roughness z0 of the terrain: the inlet profile and the ground's wall faces",
+    )
+    snow_roughness: float = key(
+        "snowRoughness",
+        0.0005,
+        Real(0.0, 10.0, lo_open=True),
+        "m",
+        "z0 of the wall faces on the objects above the ground (roofs, walls, the snow on them); "
+        "snow is 0.1-1 mm",
     )
     cell_size: float = key("cellSize", 0.5, POSITIVE, "m", "background (blockMesh) cell")
     surface_level: tuple[int, int] = key(
@@ -180,6 +192,14 @@ class Snowfall:
     )
     duration: float = key("duration", 24.0, POSITIVE, "h", "physical time the snowfall covers")
     stages: int = key("stages", 5, Integer(1), "", "snow stages (a wind solve each at most)")
+    max_stage_change: float = key(
+        "maxStageChange",
+        0.0,
+        Real(0.0),
+        "surface cells",
+        "split a stage into pieces (each may re-solve the wind) so that none moves the snow "
+        "surface by more than this × the CFD surface cell; 0: never split",
+    )
     source: Source = section("source", Source, "spawn rectangle")
     erosion: Erosion = section("erosion", Erosion, "wind erosion of the snow")
     wind_schedule: tuple[WindStage, ...] = field(

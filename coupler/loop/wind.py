@@ -21,7 +21,7 @@ import numpy as np
 import snow_core
 from coupler.case import layout
 from coupler.config import SnowProperties, Wind
-from coupler.loop.core import Box, build_scene, objects_box
+from coupler.loop.core import Box, build_scene, objects_box, raised_objects
 from coupler.loop.record import StageRecord
 from coupler.loop.reuse import Decision, decide
 from coupler.output.files import surface_mesh, write_mesh
@@ -58,6 +58,7 @@ class StageWind:
             # A windSchedule may change the wind between stages: the box and inlet are made
             # for the first windy stage here and re-made for each new wind (for_stage).
             self.case = WindCase(self.case_dir, enabled[0], np=np_ranks)
+            self.case.objects = raised_objects(self.case_dir, props)  # wind.snowRoughness
             # Convention of every scene: the ground's top face is z = 0.
             near = objects_box(self.case_dir, props) if enabled[0].near_level else None
             lo, hi = tuple(scene_box.lo), tuple(scene_box.hi)
@@ -107,15 +108,18 @@ class StageWind:
         return tuple(float(x) for x in region.lo), spacing, shape
 
     def for_stage(
-        self, stage: int, timer: Timer, points: np.ndarray | None
+        self, stage: int, timer: Timer, points: np.ndarray | None, piece: int = 0
     ) -> tuple[SampledWind | None, Decision]:
-        """The stage's wind on the sample grid, solved or reused (:func:`decide`)."""
+        """The stage's wind on the sample grid, solved or reused (:func:`decide`). A later
+        ``piece`` of a split stage (:mod:`coupler.loop.pieces`) that re-solves replaces the
+        stage's time; one that reuses keeps it."""
         wind = self.props.wind_for_stage(stage)
         if not wind.enabled or self.case is None or points is None:
             return None, NO_WIND
         decision = decide(wind, self.last_solve_wind, self.last_solve_points, points)
         if not decision.solve:
-            self.case.reuse(stage)  # ParaView still sees one time per stage
+            if piece == 0:
+                self.case.reuse(stage)  # ParaView still sees one time per stage
             return self.last_wind, decision
         with timer.phase("cfd"):
             changed = self.case.retarget(wind)
