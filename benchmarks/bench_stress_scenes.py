@@ -23,7 +23,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 
 from benchmarks.harness import RESULTS
-from benchmarks.stress_scenes import coverage, known_gaps, scene_spec, tiny_cfd_fields
+from benchmarks.stress_scenes import coverage, scene_spec, tiny_cfd_fields
 
 CFD_SPEEDS = (3.0, 8.0)  # two precomputed fields, each scaled to the scene's speed
 
@@ -186,19 +186,16 @@ def main() -> int:
 
 
 def write_summary(seed: int, done: dict, path: Path, run: dict | None = None) -> dict:
-    """Counts, failures, slope gaps, seconds and coverage of the scenes in ``done``; ``run``:
+    """Counts, failures, seconds and coverage of the scenes in ``done``; ``run``:
     this invocation's workers and wall seconds (the scenes it ran, not earlier ones)."""
     rows = [done[i] for i in sorted(done)]
-    failed = [r for r in rows if known_gaps(r["failures"])[0]]
-    gaps = [r for r in rows if known_gaps(r["failures"])[1]]
+    failed = [r for r in rows if r["failures"]]
     specs = [scene_spec(seed, r["index"], len(CFD_SPEEDS)) for r in rows]
     summary = {
         "seed": seed,
         "scenes": len(rows),
         "failures": len(failed),
         "failed": [{"label": r["label"], "failures": r["failures"]} for r in failed],
-        "slopeGaps": len(gaps),
-        "gaps": [{"label": r["label"], "gaps": known_gaps(r["failures"])[1]} for r in gaps],
         "sceneSeconds": {
             "total": sum(r.get("seconds", 0.0) for r in rows),
             "max": max((r.get("seconds", 0.0) for r in rows), default=0.0),
@@ -207,7 +204,7 @@ def write_summary(seed: int, done: dict, path: Path, run: dict | None = None) ->
         "lastRun": run,
     }
     path.write_text(json.dumps(summary, indent=2) + "\n")
-    print(json.dumps({k: v for k, v in summary.items() if k not in ("failed", "gaps")}, indent=2))
+    print(json.dumps({k: v for k, v in summary.items() if k != "failed"}, indent=2))
     return summary
 
 

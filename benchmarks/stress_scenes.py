@@ -225,13 +225,6 @@ def run_scene(
     }
 
 
-def known_gaps(failures: list[str]) -> tuple[list[str], list[str]]:
-    """(hard failures, known gaps): the free-snow slope bound is not yet kept on every scene
-    (tests/stress/test_stress.py measures it as a known gap); every other invariant is."""
-    gaps = [f for f in failures if f.startswith("slope")]
-    return [f for f in failures if f not in gaps], gaps
-
-
 def check_invariants(scene, stats, p, probes, solid_before) -> list[str]:
     import snow_core as sc
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from benchmarks.stress_scenes import known_gaps, run_scene, scene_spec, tiny_cfd_fields
+from benchmarks.stress_scenes import run_scene, scene_spec, tiny_cfd_fields
 
 pytestmark = pytest.mark.cfd  # and stress, by its folder
 
@@ -36,9 +36,6 @@ def test_the_series_covers_every_kind():
 def test_random_scene_keeps_the_invariants(index, fields):
     spec = scene_spec(SEED, index, len(fields))
     result = run_scene(spec, fields)
-    hard, gaps = known_gaps(result["failures"])
-    assert hard == [], spec.label()
+    assert result["failures"] == [], spec.label()
     assert result["seconds"] < CAP_SECONDS, spec.label()
     assert result["stats"]["emitted"] > 0
-    if gaps:  # measured and kept visible, as tests/test_stress.py does
-        pytest.xfail(f"{spec.label()}: known gap: {'; '.join(gaps)}")
