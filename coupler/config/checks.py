@@ -63,18 +63,21 @@ class Real:
 
 @dataclass(frozen=True)
 class Integer:
+    """A whole number in [lo, hi] (hi None: unbounded)."""
+
     lo: int = 0
+    hi: int | None = None
     kind = "integer"
 
     @property
     def range(self) -> str:
-        return f"≥ {self.lo}"
+        return f"≥ {self.lo}" if self.hi is None else f"in [{self.lo}, {self.hi}]"
 
     def __call__(self, value: Any, path: str) -> int:
         if isinstance(value, bool) or not isinstance(value, int | float) or value != int(value):
             raise fail(path, f"expected an integer, got {value!r}", "Write a whole number")
-        if value < self.lo:
-            raise fail(path, f"{value} is out of range", f"Use an integer ≥ {self.lo}")
+        if value < self.lo or (self.hi is not None and value > self.hi):
+            raise fail(path, f"{value} is out of range", f"Use an integer {self.range}")
         return int(value)
 
 

@@ -32,6 +32,7 @@ from coupler.wind.turbulence import TURBULENCE_MODELS
 
 SOLVERS = ("simpleFoam", "pisoFoam", "none")
 DEPOSITION_LAWS = ("threshold", "tominaga")
+DEPOSITIONS = ("flux", "package")
 
 
 def key(name: str, default: Any, check: Any, unit: str = "", help: str = "") -> Any:
@@ -182,6 +183,14 @@ class Snowfall:
     stages: int = key("stages", 5, Integer(1), "", "snow stages (a wind solve each at most)")
     source: Source = section("source", Source, "spawn rectangle")
     erosion: Erosion = section("erosion", Erosion, "wind erosion of the snow")
+    target_error: float = key(
+        "targetError",
+        0.05,
+        Real(0.0, 0.5),
+        "",
+        "flux deposition: relative standard error of the depth over 1 m cells a stage aims at "
+        "(more packages after its first sub-step, up to packages.maxCount); 0: packages.count",
+    )
     wind_schedule: tuple[WindStage, ...] = field(
         default=(),
         metadata={
@@ -214,6 +223,35 @@ class Packages:
         "",
         "factor on the downslope gravity of a sliding package (thesis eq. 3.11-3.13)",
     )
+    deposition: str = key(
+        "deposition",
+        "package",
+        Choice(DEPOSITIONS),
+        "",
+        "flux: what settles in a sub-step grows the snow as one layer spread over kernelRadius; "
+        "package: every settling package writes its own stable shape (the thesis' method)",
+    )
+    count: int = key(
+        "count",
+        0,
+        Integer(0),
+        "",
+        "flux: packages a stage before snowfall.targetError adds more; 0: volume / package volume",
+    )
+    max_count: int = key(
+        "maxCount", 4_000_000, Integer(1), "", "flux: most packages a stage may trace"
+    )
+    batches: int = key(
+        "batches", 4, Integer(2, 64), "", "flux: independent package batches of the error estimate"
+    )
+    kernel_radius: float = key(
+        "kernelRadius",
+        2.0,
+        Real(0.0, 3.0, lo_open=True),
+        "voxels",
+        "flux: radius of the kernel the settled snow is spread over",
+    )
+    sub_steps: int = key("subSteps", 4, Integer(1, 64), "", "flux: level-set growths a stage")
 
 
 @dataclass(frozen=True)

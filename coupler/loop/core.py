@@ -24,6 +24,8 @@ from coupler.config import SnowProperties, Wind
 from coupler.errors import RunError
 from coupler.wind.sample import SampledWind
 
+ERROR_CELL = 1.0  # [m] the horizontal cell of a stage's relative error (stats.json)
+
 
 @dataclass
 class Box:
@@ -110,6 +112,14 @@ def stage_params(props: SnowProperties, stage: int, domain: Box) -> snow_core.St
     params.slide_acceleration = p.slide_acceleration
     params.turbulent_dispersion = props.wind.turbulent_dispersion
     params.domain_min, params.domain_max = tuple(domain.lo), tuple(domain.hi)
+    params.deposition = p.deposition
+    params.package_count = p.count
+    params.max_packages = p.max_count
+    params.batches = p.batches
+    params.kernel_radius = p.kernel_radius
+    params.sub_steps = p.sub_steps
+    params.target_error = props.snowfall.target_error
+    params.error_cell = ERROR_CELL
     return params
 
 

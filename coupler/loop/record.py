@@ -52,6 +52,19 @@ class ErosionRecord:
 
 
 @dataclass
+class ErrorRecord:
+    """The Monte-Carlo error of one stage's deposit (flux deposition, ``packages.batches``)."""
+
+    relative: float  # median over snow-covered cells of standard error / depth
+    cells: int  # the snow-covered cells of that median
+    cell: float  # [m] their side
+    batches: int  # independent package batches the error comes from
+    target: float  # snowfall.targetError (0: none)
+    packagesNeeded: int  # what the target needed where packages.maxCount capped it (else 0)
+    subSteps: int  # level-set growths of the stage
+
+
+@dataclass
 class StageRecord:
     """One complete stage, as listed in ``stats.json``."""
 
@@ -72,11 +85,13 @@ class StageRecord:
     voxels: int
     seconds: dict[str, float]
     erosion: ErosionRecord | None = None
+    error: ErrorRecord | None = None
 
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
-        if self.erosion is None:
-            del out["erosion"]
+        for optional in ("erosion", "error"):
+            if out[optional] is None:
+                del out[optional]
         return out
 
     @classmethod
@@ -85,6 +100,8 @@ class StageRecord:
         values["volume"] = Volumes(**data["volume"])
         if "erosion" in data:
             values["erosion"] = ErosionRecord(**data["erosion"])
+        if "error" in data:
+            values["error"] = ErrorRecord(**data["error"])
         return cls(**values)
 
 

@@ -20,14 +20,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyvista as pv
 from tqdm import tqdm
 
 import snow_core
 from coupler.case import layout
 from coupler.case.checks import check_objects_reach
 from coupler.case.lock import case_lock
-from coupler.config import Wind, load_properties
+from coupler.config import SnowProperties, Wind, load_properties
 from coupler.loop.core import (
+    ERROR_CELL,
     Box,
     build_scene,
     check_source,
@@ -37,13 +39,14 @@ from coupler.loop.core import (
     stage_params,
 )
 from coupler.loop.erosion import erode
-from coupler.loop.record import RunStats, StageRecord, Volumes
+from coupler.loop.record import ErrorRecord, RunStats, StageRecord, Volumes
 from coupler.loop.resume import completed_stages, discard_incomplete, file_sha1, inputs_fingerprint
 from coupler.loop.reuse import Decision
 from coupler.loop.wind import StageWind
 from coupler.output import loads as snow_loads
+from coupler.output.depth_error import depth_error
 from coupler.output.files import STATS_FILE, write_json, write_series
-from coupler.output.stage import write_stage
+from coupler.output.stage import depth_raster, write_stage
 from coupler.wind.friction import read_friction
 
 log = logging.getLogger("snowdrift")
@@ -95,6 +98,7 @@ class StageLoop:
         reach = self.scene_box.union(source)
         self.domain = Box(reach.lo.copy(), reach.hi + np.array([0.0, 0.0, 5.0]))
         self.wind = StageWind(self.case_dir, self.props, self.scene_box, self.domain, np_ranks)
+        self.error: np.ndarray | None = None  # the depth's standard error so far [m]
 
     def start_stage(self, resume: bool) -> int:
         """The first stage to run; on resume, reloads the last complete stage's snow and wind."""
@@ -105,7 +109,9 @@ class StageLoop:
             return 0
         self.stats = stats
         last = stats.stages[-1]
-        self.scene.load(str(layout.stage_dir(self.case_dir, last.stage) / "snow.vdb"))
+        folder = layout.stage_dir(self.case_dir, last.stage)
+        self.scene.load(str(folder / "snow.vdb"))
+        self.error = previous_error(folder)
         self.wind.restore(last)
         log.info("resuming after stage %d of %d", last.stage, self.props.snowfall.stages)
         return done
@@ -141,10 +147,8 @@ class StageLoop:
         phase("write outputs")
         with timer.phase("write"):
             folder = layout.stage_dir(self.case_dir, stage)
-            box, voxel = self.scene_box, self.props.level_set.voxel_size
-            write_stage(
-                folder, self.scene, box.lo, box.hi, voxel, sampled, self.trace, loads=self.loads
-            )
+            raster = self.depth_raster()
+            write_stage(folder, self.scene, raster, sampled, self.trace, loads=self.loads)
         if erosion is not None:
             erosion.hops = int(core.hops)  # landings that did not settle: saltated on
         record = StageRecord(
@@ -157,11 +161,26 @@ class StageLoop:
             cells=self.wind.cells(decision),
             seconds={k: round(v, 3) for k, v in timer.seconds.items()},
             erosion=erosion,
+            error=error_record(core, self.props),
         )
         self.stats.stages.append(record)
         write_json(self.snow_dir / STATS_FILE, self.stats.to_json())
         write_series(self.snow_dir, [s.stage for s in self.stats.stages])
         return record
+
+    def depth_raster(self) -> pv.ImageData:
+        """The stage's depth raster; with the flux deposition also ``depthError``, this
+        stage's standard error added in quadrature to the earlier stages'."""
+        box, props = self.scene_box, self.props
+        raster = depth_raster(self.scene, box.lo, box.hi, props.level_set.voxel_size)
+        if props.packages.deposition == "flux":
+            kernel = props.packages.kernel_radius * props.level_set.voxel_size
+            settles = self.scene.last_settles()
+            # Kept as written (float32), so a resumed run continues from the same values.
+            error = depth_error(settles, raster, kernel, self.error).astype(np.float32)
+            raster.point_data["depthError"] = error
+            self.error = error.astype(float)
+        return raster
 
     def run(
         self, resume: bool = False, on_stage: Callable[[StageRecord], None] | None = None
@@ -195,6 +214,32 @@ def core_counts(core: snow_core.StageStats) -> dict[str, Any]:
     return {name: getattr(core, name) for name in CORE_COUNTS}
 
 
+def error_record(core: snow_core.StageStats, props: SnowProperties) -> ErrorRecord | None:
+    """The stage's Monte-Carlo error (flux deposition only)."""
+    if props.packages.deposition != "flux":
+        return None
+    return ErrorRecord(
+        relative=core.relativeError,
+        cells=core.errorCells,
+        cell=ERROR_CELL,
+        batches=props.packages.batches,
+        target=props.snowfall.target_error,
+        packagesNeeded=core.packagesNeeded,
+        subSteps=core.subSteps,
+    )
+
+
+def previous_error(folder: Path) -> np.ndarray | None:
+    """The depth's standard error a complete stage wrote (None without one)."""
+    path = folder / "depth.vti"
+    if not path.exists():
+        return None
+    raster = pv.read(path)
+    if "depthError" not in raster.point_data:
+        return None
+    return np.asarray(raster.point_data["depthError"], dtype=float)
+
+
 def wind_fields(wind: Wind, decision: Decision) -> dict[str, Any]:
     """The record's fields that say which wind the stage had and why."""
     return {
@@ -210,6 +255,17 @@ def summary_line(record: StageRecord) -> str:
     wind = "remeshed" if record.remeshed else record.windReason
     erosion = record.erosion
     scour = f"eroded {v.eroded:.3g} m³, {erosion.hops} hops; " if erosion is not None else ""
+    error = record.error
+    if error is not None:
+        scour += (
+            f"depth error {error.relative:.1%} over {error.cells} cells of {error.cell:g} m "
+            f"({error.batches} batches, {error.subSteps} sub-steps); "
+        )
+        if error.packagesNeeded:
+            scour += (
+                f"the target {error.target:.1%} needed {error.packagesNeeded} packages, "
+                "capped at packages.maxCount; "
+            )
     return (
         f"stage {record.stage}: emitted {v.emitted:.4g} m³, deposited {v.deposited:.4g}, "
         f"left {v.left:.4g}, discarded {v.discarded:.3g} (packed {v.packed:.3g}); "

@@ -2,7 +2,8 @@
 
 =================  ==================================================================
 ``snow.vdb``       the snow level sets (OpenVDB), what a resumed run reloads
-``depth.vti``      snow depth on a horizontal raster (point data ``depth`` [m])
+``depth.vti``      snow depth on a horizontal raster (point data ``depth`` [m]; with the
+                   flux deposition also ``depthError`` [m], its Monte-Carlo standard error)
 ``surface.vtp``    the snow surface with point data ``depth``; ``surface.ply`` the same
 ``wind.vti``       the sampled wind the core used (windy stages only)
 ``packages.vtp``   with ``--trace``: where packages settled
@@ -13,7 +14,8 @@ With a load model (:mod:`coupler.output.loads`) ``surface.vtp`` also carries ``l
 
 Usage::
 
-    write_stage(stage_dir(case, 3), scene, scene_lo, scene_hi, voxel, sampled, trace=False)
+    raster = depth_raster(scene, scene_lo, scene_hi, voxel)
+    write_stage(stage_dir(case, 3), scene, raster, sampled, trace=False)
 """
 
 from __future__ import annotations
@@ -71,21 +73,18 @@ def verify_vdb(scene: snow_core.Scene, path: Path) -> None:
 def write_stage(
     final: Path,
     scene: snow_core.Scene,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    voxel: float,
+    raster: pv.ImageData,
     sampled: SampledWind | None,
     trace: bool = False,
     loads: LoadModel | None = None,
 ) -> None:
-    """Write the stage folder ``final`` (see the module docstring); ``lo``/``hi`` bound the
-    scene, ``voxel`` is the level sets' voxel size."""
+    """Write the stage folder ``final`` (see the module docstring); ``raster`` is the stage's
+    :func:`depth_raster`, with whatever point data the loop added to it."""
     final.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(final) as tmp:
         tmp.mkdir()
         scene.save(str(tmp / "snow.vdb"))
         verify_vdb(scene, tmp / "snow.vdb")
-        raster = depth_raster(scene, lo, hi, voxel)
         write_mesh(raster, tmp / "depth.vti")
         points, triangles = scene.mesh_snow()
         surface = surface_mesh(points, triangles)

@@ -108,6 +108,17 @@ void bindStats(nb::module_& m) {
       "maxSlopeDeg", &S::maxSlopeDeg,
       "99th area-weighted percentile of the free snow surface's slope [deg] (Scene.max_slope_deg)");
   stat("thetaAORDeg", &S::thetaAORDeg, "angle of repose at the stage's temperature [deg]");
+  stat("subSteps", &S::subSteps, "flux deposition: level-set growths of the stage");
+  stat("growthPasses", &S::growthPasses, "flux deposition: their re-distanced passes");
+  stat("errorCells", &S::errorCells,
+       "flux deposition: snow-covered cells of side error_cell the relative error is taken over");
+  stat("relativeError", &S::relativeError,
+       "flux deposition: median over those cells of the deposit's relative standard error");
+  stat("packagesNeeded", &S::packagesNeeded,
+       "flux deposition: packages target_error needed where max_packages capped it (else 0)");
+  stat("stray", &S::stray,
+       "flux deposition: volume with no surface of its object in the kernel's reach, packed "
+       "instead (part of packed)");
   stat("voxels", &S::voxels, "active voxels of all snow grids");
   stat("seconds", &S::seconds, "wall time of the stage [s]");
   stat("updateSeconds", &S::updateSeconds, "of which in level-set updates [s]");
@@ -238,6 +249,20 @@ void bindStage(nb::module_& m) {
       .def_rw("scour_law", &StageParams::scourLaw,
               "'threshold': nothing settles where u* > u*t; 'tominaga': a landing settles "
               "with probability 1 - u*^2/u*t^2 (Tominaga et al. 2011)")
+      .def_rw("deposition", &StageParams::deposition,
+              "'package': every valid collision writes its f_c shape (thesis); 'flux': what "
+              "settles in a sub-step grows the level set as one smoothed layer")
+      .def_rw("sub_steps", &StageParams::subSteps, "flux: level-set growths a stage")
+      .def_rw("batches", &StageParams::batches,
+              "flux: independent package batches of the error estimate")
+      .def_rw("kernel_radius", &StageParams::kernelRadius,
+              "flux: support radius of the spreading kernel [voxels], in (0, 3]")
+      .def_rw("package_count", &StageParams::packageCount,
+              "flux: packages a stage; 0 = volume / package volume")
+      .def_rw("target_error", &StageParams::targetError,
+              "flux: relative standard error at error_cell to reach (0 = package_count as is)")
+      .def_rw("max_packages", &StageParams::maxPackages, "flux: cap for target_error")
+      .def_rw("error_cell", &StageParams::errorCell, "[m] cell of the error estimate")
       .def("validate", &StageParams::validate, "voxel_size"_a = 0.0,
            "Raise ValueError if a parameter is out of range for this voxel size.");
 
@@ -288,7 +313,21 @@ void bindSceneStage(nb::class_<Scene>& scene) {
       .def(
           "last_update_log", [](const Scene& s) { return updateLogToDict(s.lastUpdateLog()); },
           "Per level-set update of the last run_stage: collisions, voxels written and "
-          "renormalised, packages emitted so far, seconds, volume gained.");
+          "renormalised, packages emitted so far, seconds, volume gained.")
+      .def(
+          "last_settles",
+          [](const Scene& s) {
+            const Settles& t = s.lastSettles();
+            nb::dict d;
+            d["points"] = toNumpy(t.at);
+            d["volumes"] = toNumpy(t.volume);
+            d["batches"] = toNumpy(t.batch);
+            d["batch_count"] = t.batches;
+            return d;
+          },
+          "Where snow settled in the last flux-deposition stage: points (N,3), volumes (N,) "
+          "[m^3] (negative where the repose relaxation took snow off), batches (N,) (-1: "
+          "common to all batches) and batch_count.");
 }
 
 }  // namespace snow::py

@@ -166,6 +166,11 @@ double LocalLevelSetUpdater::apply(Deposit& d) {
   return gain;
 }
 
+void LocalLevelSetUpdater::written(const std::vector<Coord>& voxels) {
+  for (auto& a : acc_) a.clear();
+  if (trackRecent_) recent_.insert(recent_.end(), voxels.begin(), voxels.end());
+}
+
 double LocalLevelSetUpdater::renormalize() {
   const float w = float(w_);
   const double h = dx_;

@@ -118,7 +118,7 @@ void PackageDeposition::update() {
   stopped_.clear();
 }
 
-void PackageDeposition::avalanche() {
+std::vector<LocalLevelSetUpdater::Removal> PackageDeposition::avalanche() {
   // Where the update left the snow steeper than the angle of repose, the snow above the repose
   // slope comes down (thesis §3.4.2's slide packages carry it): the level set loses it, the
   // packages take exactly that volume, so the bookkeeping stays closed.
@@ -140,6 +140,7 @@ void PackageDeposition::avalanche() {
     else
       spawn_(Rest{r.volume, r.at, r.normal, x1, 1, false});
   }
+  return removals;
 }
 
 void PackageDeposition::poolCrumb(double volume, const Vec3d& at, const Vec3d& n, double x1,
@@ -160,6 +161,14 @@ void PackageDeposition::releaseCrumbs() {
     spawn_(Rest{c.volume, c.at, c.normal, p_.minSlideRadius, 1, false});
   else
     ledger_.discard(c.volume);
+  ledger_.clearCrumbs();
+}
+
+void PackageDeposition::packCrumbs() {
+  const VolumeLedger::Crumbs c = ledger_.crumbs();
+  ledger_.clearCrumbs();
+  if (c.volume > 0.0) pack(c.volume, c.at);
+  ledger_.discard(ledger_.crumbs().volume);
   ledger_.clearCrumbs();
 }
 

@@ -95,35 +95,43 @@ std::vector<double> Scene::depthRaster(double ox, double oy, double spacing, int
   if (nx < 1 || ny < 1 || double(nx) * ny > 1e8)
     throw std::invalid_argument("depth_raster: nx, ny must be >= 1 (and nx*ny <= 1e8)");
   std::vector<double> out(size_t(nx) * ny, 0.0);
-  FloatGrid::Ptr g = snowOnlyGrid();
-  if (!g || g->tree().activeVoxelCount() == 0) return out;
-  const openvdb::CoordBBox bb = g->evalActiveVoxelBoundingBox();
+  // Snow-only depth = the column's length inside the union of snows minus its length inside
+  // the union of solids (snow contains its solid). Each field is a smooth distance, so its
+  // piecewise-linear length is exact for planes; the snow-only field's own samples would
+  // miss a layer thinner than a voxel, whose minimum lies between voxel centres.
+  FloatGrid::Ptr snow = unionOf(true), solid = unionOf(false);
+  if (!snow || snow->tree().activeVoxelCount() == 0) return out;
+  const openvdb::CoordBBox bb = snow->evalActiveVoxelBoundingBox();
   const int k0 = bb.min().z() - 1, k1 = bb.max().z() + 1;
   const double inv = 1.0 / dx_;
   tbb::parallel_for(tbb::blocked_range<int>(0, nx), [&](const tbb::blocked_range<int>& r) {
-    FloatGrid::ConstAccessor acc = g->getConstAccessor();
+    FloatGrid::ConstAccessor sa = snow->getConstAccessor(), da = solid->getConstAccessor();
     for (int i = r.begin(); i < r.end(); ++i)
       for (int j = 0; j < ny; ++j) {
         const double x = (ox + i * spacing) * inv, y = (oy + j * spacing) * inv;
         const int ci = int(std::floor(x)), cj = int(std::floor(y));
         const double fx = x - ci, fy = y - cj;
-        auto sample = [&](int k) {
-          const double a = acc.getValue(Coord(ci, cj, k)), b = acc.getValue(Coord(ci + 1, cj, k));
-          const double c = acc.getValue(Coord(ci, cj + 1, k));
-          const double d = acc.getValue(Coord(ci + 1, cj + 1, k));
-          return (a + fx * (b - a)) * (1 - fy) + (c + fx * (d - c)) * fy;
+        auto inside = [&](FloatGrid::ConstAccessor& acc) {
+          auto sample = [&](int k) {
+            const double a = acc.getValue(Coord(ci, cj, k));
+            const double b = acc.getValue(Coord(ci + 1, cj, k));
+            const double c = acc.getValue(Coord(ci, cj + 1, k));
+            const double d = acc.getValue(Coord(ci + 1, cj + 1, k));
+            return (a + fx * (b - a)) * (1 - fy) + (c + fx * (d - c)) * fy;
+          };
+          // Piecewise-linear inside length along the column: exact for linear phi in z.
+          double length = 0.0, prev = sample(k0);
+          for (int k = k0 + 1; k <= k1; ++k) {
+            const double cur = sample(k);
+            if (prev < 0.0 && cur < 0.0)
+              length += dx_;
+            else if (prev < 0.0 || cur < 0.0)
+              length += dx_ * std::max(-prev, -cur) / (std::fabs(prev) + std::fabs(cur));
+            prev = cur;
+          }
+          return length;
         };
-        // Piecewise-linear inside length along the column: exact for linear phi in z.
-        double depth = 0.0, prev = sample(k0);
-        for (int k = k0 + 1; k <= k1; ++k) {
-          const double cur = sample(k);
-          if (prev < 0.0 && cur < 0.0)
-            depth += dx_;
-          else if (prev < 0.0 || cur < 0.0)
-            depth += dx_ * std::max(-prev, -cur) / (std::fabs(prev) + std::fabs(cur));
-          prev = cur;
-        }
-        out[size_t(i) * ny + j] = depth;
+        out[size_t(i) * ny + j] = std::max(0.0, inside(sa) - inside(da));
       }
   });
   return out;

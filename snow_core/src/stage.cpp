@@ -59,9 +59,13 @@ void StageRunner::setUp() {
   vMin_ = packageVolume(p_.minSlideRadius);
   const double vPkg = packageVolume(p_.packageRadius);
   nEmit_ = p_.volume > 0.0 ? uint64_t(std::ceil(p_.volume / vPkg - 1e-9)) : 0;
-  Rng offsets(p_.seed, p_.stage, ~uint64_t(0));  // a stream no package id reaches
-  spawnOffset_[0] = offsets.uniform();
-  spawnOffset_[1] = offsets.uniform();
+  if (p_.flux() && p_.volume > 0.0 && p_.packageCount > 0) nEmit_ = p_.packageCount;
+  pkgVolume_ = nEmit_ > 0 ? p_.volume / double(nEmit_) : 0.0;
+  batches_ = p_.flux() ? p_.batches : 1;
+  for (int k = 0; k < batches_; ++k) {
+    Rng offsets(p_.seed, p_.stage, ~uint64_t(k));  // streams no package id reaches
+    spawnOffset_.push_back({offsets.uniform(), offsets.uniform()});
+  }
   if (nEmit_ > 50000000) throw std::invalid_argument("run_stage: more than 5e7 packages");
   ledger_ = std::make_unique<VolumeLedger>(nEmit_ > 0 ? p_.volume : 0.0, validateEntrainment(p_));
   nEntrain_ = p_.entrainPositions.size();
@@ -78,6 +82,9 @@ void StageRunner::setUp() {
   deposition_ = std::make_unique<PackageDeposition>(scene_, p_, mover_->thetaAorRad(),
                                                     mover_->down(), *ledger_, st_, trace_, *arena_,
                                                     [this](const Rest& r) { spawnSlides(r); });
+  if (p_.flux())
+    flux_ = std::make_unique<FluxDeposition>(scene_, p_, mover_->thetaAorRad(), mover_->down(),
+                                             *ledger_, st_, *arena_, *deposition_);
 }
 
 void StageRunner::emit(Package& pk, uint32_t id) {
@@ -88,16 +95,21 @@ void StageRunner::emit(Package& pk, uint32_t id) {
   // Spawn points follow the R2 low-discrepancy sequence (Roberts 2018) shifted by a random
   // offset per (seed, stage): uniform on the rectangle, and every part of it gets its share of
   // the packages to about one package (independent draws scatter by sqrt(N): 2 % on `flat`).
-  const double k = double(emitted_ + 1), g = 1.32471795724474602596;
-  const double a = std::fmod(spawnOffset_[0] + k / g, 1.0);
-  const double b = std::fmod(spawnOffset_[1] + k / (g * g), 1.0);
+  // The flux deposition interleaves its batches, each its own sequence with its own shift, so
+  // the batches are independent samples of the same deposit (randomised quasi-Monte Carlo).
+  const uint64_t nb = uint64_t(batches_);
+  pk.batch = p_.flux() ? int(emitted_ % nb) : -1;
+  const auto& shift = spawnOffset_[p_.flux() ? size_t(pk.batch) : 0];
+  const double k = double(emitted_ / nb + 1), g = 1.32471795724474602596;
+  const double a = std::fmod(shift[0] + k / g, 1.0);
+  const double b = std::fmod(shift[1] + k / (g * g), 1.0);
   pk.f.x = vec(p_.sourceOrigin) + vec(p_.sourceU) * a + vec(p_.sourceV) * b;
   const bool entrained = emitted_ >= nEmit_;
   if (entrained) pk.f.x = vec(p_.entrainPositions[emitted_ - nEmit_]);
   pk.anchor = pk.f.x;
   // Enter at equilibrium with the local wind: falling at terminal speed.
   pk.f.u = wind_.velocity(pk.f.x) + mover_->down() * model.terminalSpeed(pk.f.uMax);
-  pk.volume = nEmit_ > 0 ? p_.volume / double(nEmit_) : 0.0;
+  pk.volume = pkgVolume_;
   if (entrained) pk.volume = p_.entrainVolumes[emitted_ - nEmit_];
   pk.radius = p_.packageRadius;
 }
@@ -131,6 +143,7 @@ void StageRunner::spawnSlides(const Rest& r) {
     pk.volume = v;
     pk.radius = radius;
     pk.generation = r.generation;
+    pk.batch = r.batch;
     pk.mode = PackageMode::kSliding;
     // The rest of a stopped saltation stays put.
     pk.saltation = r.stopped ? SaltationHistory::kStopped : SaltationHistory::kNone;
@@ -161,7 +174,10 @@ void StageRunner::resolve(Package& pk, Event& ev) {
       deposition_->pack(pk.volume, ev.impact);
       break;
     case EventKind::kDeposit:
-      deposition_->settle(pk, ev.deposit);
+      if (flux_)
+        flux_->settle(pk, ev);
+      else
+        deposition_->settle(pk, ev.deposit);
       ++st_.collisions;
       break;
     case EventKind::kSplit:
@@ -169,21 +185,20 @@ void StageRunner::resolve(Package& pk, Event& ev) {
         ++st_.cancelled;
       else
         ++st_.unstable;
-      spawnSlides(
-          Rest{pk.volume, ev.impact, ev.normal, pk.radius, pk.generation + 1, pk.stopped()});
+      spawnSlides(Rest{pk.volume, ev.impact, ev.normal, pk.radius, pk.generation + 1, pk.stopped(),
+                       pk.batch});
       break;
   }
 }
 
-bool StageRunner::nextBatch(std::vector<uint32_t>& batch) {
-  // Waiting slide packages first, then new ones, updateEvery at most.
-  const size_t size = size_t(p_.updateEvery);
+bool StageRunner::nextBatch(std::vector<uint32_t>& batch, size_t size, uint64_t limit) {
+  // Waiting slide packages first, then new ones up to the @a limit-th, @a size at most.
   batch.clear();
   while (batch.size() < size && !queue_.empty()) {
     batch.push_back(queue_.front());
     queue_.pop_front();
   }
-  while (batch.size() < size && emitted_ < nEmit_ + nEntrain_) {
+  while (batch.size() < size && emitted_ < limit) {
     const uint32_t id = uint32_t(pk_.size());
     pk_.emplace_back();
     emit(pk_.back(), id);
@@ -231,9 +246,24 @@ StageStats StageRunner::run() {
   t0_ = lastReport_ = Clock::now();
   setUp();
   const double before = scene_.snowVolume();
+  if (flux_)
+    runFlux();
+  else
+    runPackages();
+  ledger_->close(st_);
+  if (flux_) st_.relativeError = relativeError(st_.errorCells);
+  st_.levelSet = scene_.snowVolume() - before;
+  st_.maxSlopeDeg = scene_.maxSlopeDeg();
+  st_.voxels = scene_.voxelCount();
+  st_.seconds = std::chrono::duration<double>(Clock::now() - t0_).count();
+  report(true);
+  return st_;
+}
+
+void StageRunner::runPackages() {
   std::vector<uint32_t> batch;
   for (;;) {
-    if (nextBatch(batch)) {
+    if (nextBatch(batch, size_t(p_.updateEvery), nEmit_ + nEntrain_)) {
       advance(batch);
       if (deposition_->due()) deposition_->update();
       report(false);
@@ -246,13 +276,6 @@ StageStats StageRunner::run() {
     if (!queue_.empty()) continue;
     break;
   }
-  ledger_->close(st_);
-  st_.levelSet = scene_.snowVolume() - before;
-  st_.maxSlopeDeg = scene_.maxSlopeDeg();
-  st_.voxels = scene_.voxelCount();
-  st_.seconds = std::chrono::duration<double>(Clock::now() - t0_).count();
-  report(true);
-  return st_;
 }
 
 StageStats runStage(Scene& scene, const Wind& wind, const StageParams& params,
@@ -260,10 +283,10 @@ StageStats runStage(Scene& scene, const Wind& wind, const StageParams& params,
   StageRunner runner(scene, wind, params, progress, trace);
   try {
     StageStats st = runner.run();
-    scene.setLastStage(runner.releaseTrace(), runner.releaseUpdateLog());
+    scene.setLastStage(runner.releaseTrace(), runner.releaseUpdateLog(), runner.releaseSettles());
     return st;
   } catch (...) {
-    scene.setLastStage(runner.releaseTrace(), runner.releaseUpdateLog());
+    scene.setLastStage(runner.releaseTrace(), runner.releaseUpdateLog(), runner.releaseSettles());
     throw;
   }
 }

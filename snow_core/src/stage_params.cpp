@@ -58,6 +58,15 @@ void StageParams::validate(double voxelSize) const {
   if (!(avalancheDepth >= 0.0 && avalancheDepth <= 10.0))
     bad("avalanche_depth must be in [0, 10] package radii");
   if (maxFlightSteps < 1 || maxSlideSteps < 1) bad("max_flight_steps/max_slide_steps must be >= 1");
+  if (deposition != "package" && deposition != "flux")
+    bad("deposition must be 'package' or 'flux', got '" + deposition + "'");
+  if (subSteps < 1 || subSteps > 64) bad("sub_steps must be in [1, 64]");
+  if (batches < 2 || batches > 64) bad("batches must be in [2, 64]");
+  if (!(kernelRadius > 0.0 && kernelRadius <= 3.0)) bad("kernel_radius must be in (0, 3] voxels");
+  if (!(targetError >= 0.0 && targetError < 1.0)) bad("target_error must be in [0, 1)");
+  if (maxPackages < 1 || maxPackages > 50000000) bad("max_packages must be in [1, 5e7]");
+  if (packageCount > 50000000) bad("package_count must be <= 5e7");
+  if (!(errorCell > 0.0) || !std::isfinite(errorCell)) bad("error_cell must be > 0 m");
 }
 
 }  // namespace snow

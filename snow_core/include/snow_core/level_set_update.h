@@ -67,6 +67,9 @@ class LocalLevelSetUpdater {
   /// grouped in cells of @a cell [m], for the caller to re-emit as slide packages.
   std::vector<Removal> relax(const std::vector<const FloatGrid*>& solids, const Vec3d& down,
                              double alphaRad, double triggerRad, double height, double cell);
+  /// The grids were written by someone else (flux growth): forget cached tree nodes, and let
+  /// relax() look at @a voxels as if this updater had written them.
+  void written(const std::vector<Coord>& voxels);
   /// Remember the voxels written for relax() (off by default).
   void trackForRelax(bool on) { trackRecent_ = on; }
 

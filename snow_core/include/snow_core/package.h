@@ -43,6 +43,7 @@ struct Package {
   double volume = 0, radius = 0;
   uint32_t id = 0;
   int generation = 0;  ///< rest re-emissions that led to this package
+  int batch = -1;      ///< flux deposition: its batch of the error estimate (-1: common to all)
   PackageMode mode = PackageMode::kFlying;
   SaltationHistory saltation = SaltationHistory::kNone;
   int steps = 0;

@@ -32,6 +32,7 @@ struct Rest {
   double x1 = 0;                         ///< the packages start this far from @a at
   int generation = 1;                    ///< re-emissions so far, this one included
   bool stopped = false;                  ///< of a stopped saltation (SaltationHistory::kStopped)
+  int batch = -1;                        ///< the packages' batch (Package::batch)
 };
 
 class PackageDeposition {
@@ -60,11 +61,21 @@ class PackageDeposition {
   /// Once every package settled: the crumbs left go out as one last slide package, or are
   /// discarded when they make less than 1e-3 of a minimum one.
   void releaseCrumbs();
+  /// Once no more rounds follow (the flux deposition's closing round): the crumbs left are
+  /// packed where the last came from, and what the grid still cannot take is discarded.
+  void packCrumbs();
 
   std::vector<UpdateRecord> releaseLog() { return std::move(log_); }
 
+  /// The angle-of-repose relaxation (an avalanche step) around the voxels written since the
+  /// last call: what it takes off the level set goes back out as slide packages. Returns the
+  /// removals (the flux deposition books them against its settles).
+  std::vector<LocalLevelSetUpdater::Removal> avalanche();
+  /// The level sets were grown elsewhere (flux_deposition.h) in @a voxels: the next
+  /// avalanche() looks at them too.
+  void written(const std::vector<Coord>& voxels) { updater_.written(voxels); }
+
  private:
-  void avalanche();
   void poolCrumb(double volume, const Vec3d& at, const Vec3d& n, double x1, int generation);
 
   Scene& scene_;

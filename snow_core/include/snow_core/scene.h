@@ -17,6 +17,7 @@
 #include <utility>
 #include <vector>
 
+#include "snow_core/settles.h"
 #include "snow_core/trace.h"
 #include "snow_core/wind.h"
 
@@ -92,9 +93,12 @@ class Scene {
   /// record per level-set update; partial when the stage was interrupted.
   const Trace& lastTrace() const { return trace_; }
   const std::vector<UpdateRecord>& lastUpdateLog() const { return updateLog_; }
-  void setLastStage(Trace trace, std::vector<UpdateRecord> updateLog) {
+  /// Where the last stage settled its snow, per batch (flux deposition; empty otherwise).
+  const Settles& lastSettles() const { return settles_; }
+  void setLastStage(Trace trace, std::vector<UpdateRecord> updateLog, Settles settles = {}) {
     trace_ = std::move(trace);
     updateLog_ = std::move(updateLog);
+    settles_ = std::move(settles);
   }
 
   /// Write one f_c deposit (axis @a normal, base centre @a base) into object @a name's snow
@@ -121,6 +125,7 @@ class Scene {
   std::vector<Object> objects_;
   Trace trace_;
   std::vector<UpdateRecord> updateLog_;
+  Settles settles_;
 };
 
 }  // namespace snow

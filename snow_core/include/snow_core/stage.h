@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "snow_core/flight.h"
+#include "snow_core/flux_deposition.h"
 #include "snow_core/package.h"
 #include "snow_core/package_deposition.h"
 #include "snow_core/scene.h"
@@ -71,13 +72,19 @@ class StageRunner {
   std::vector<UpdateRecord> releaseUpdateLog() {
     return deposition_ ? deposition_->releaseLog() : std::vector<UpdateRecord>();
   }
+  /// Where the flux deposition settled its snow, per batch (empty for the per-package one).
+  Settles releaseSettles() { return flux_ ? flux_->releaseSettles() : Settles(); }
 
  private:
   using Clock = std::chrono::steady_clock;
   void setUp();
   void emit(Package& pk, uint32_t id);
-  bool nextBatch(std::vector<uint32_t>& batch);
+  bool nextBatch(std::vector<uint32_t>& batch, size_t size, uint64_t limit);
   void advance(const std::vector<uint32_t>& batch);
+  void runPackages();
+  void runFlux();
+  void adaptPackageCount();
+  double relativeError(uint64_t& cells) const;
   void resolve(Package& pk, Event& ev);
   void spawnSlides(const Rest& r);
   void report(bool force);
@@ -89,7 +96,9 @@ class StageRunner {
   TraceRecorder trace_;
 
   double vMin_ = 0;
-  double spawnOffset_[2] = {0.0, 0.0};  // random shift of the spawn sequence
+  std::vector<std::array<double, 2>> spawnOffset_;  // random shift of each batch's sequence
+  int batches_ = 1;
+  double pkgVolume_ = 0;  // volume of a source package
   uint64_t nEmit_ = 0, nEntrain_ = 0, emitted_ = 0, done_ = 0;
   std::vector<Package> pk_;
   std::deque<uint32_t> queue_;  // slide packages waiting for a batch
@@ -98,6 +107,7 @@ class StageRunner {
   std::unique_ptr<VolumeLedger> ledger_;
   std::unique_ptr<tbb::task_arena> arena_;
   std::unique_ptr<PackageDeposition> deposition_;
+  std::unique_ptr<FluxDeposition> flux_;  // with StageParams::deposition "flux"
   StageStats st_;
   Clock::time_point t0_, lastReport_;
 };

@@ -50,6 +50,21 @@ struct StageParams {
   double scourThreshold = 0.0;         ///< u*t [m/s]
   std::string scourLaw = "threshold";  ///< or "tominaga": the share that sticks (scour.h)
 
+  /// How settled snow joins the level set: "package" (package_deposition.h, the thesis §3.5:
+  /// every valid collision writes its f_c shape, every updateEvery collisions) or "flux"
+  /// (flux_deposition.h: what settles in a sub-step is gathered and grown as one layer).
+  std::string deposition = "package";
+  int subSteps = 4;  ///< flux: growths a stage (a few more settle what the repose sheds)
+  int batches = 4;   ///< flux: independent package batches (RNG streams, spawn shifts), >= 2
+  double kernelRadius = 2.0;  ///< flux: support radius of the spreading kernel [voxels], (0, 3]
+  uint64_t packageCount = 0;  ///< flux: packages a stage; 0: volume / package volume
+  /// flux: relative standard error of the deposit at errorCell to reach, by tracing more
+  /// packages after the first sub-step (up to maxPackages); 0: packageCount as given.
+  double targetError = 0.0;
+  uint64_t maxPackages = 4000000;
+  double errorCell = 1.0;  ///< [m] horizontal cell of the error estimate
+  bool flux() const { return deposition == "flux"; }
+
   /// @throw std::invalid_argument naming the parameter and the accepted range.
   void validate(double voxelSize) const;
 };
@@ -80,6 +95,16 @@ struct StageStats {
   double avalanched = 0;
   uint64_t avalanches = 0;
   double maxSlopeDeg = 0, thetaAORDeg = 0;
+  /// Flux deposition: level-set growths, their re-distanced passes, and the median over
+  /// snow-covered errorCell cells of the deposit's relative standard error (batches' spread).
+  uint64_t subSteps = 0, growthPasses = 0, errorCells = 0;
+  double relativeError = 0;
+  /// Flux deposition with a target error: packages the target needed when maxPackages capped
+  /// the stage (0: not capped).
+  uint64_t packagesNeeded = 0;
+  /// Flux deposition: volume with no interface of its object in reach of the kernel, packed
+  /// as an f_c shape instead (part of deposited and packed).
+  double stray = 0;
   uint64_t voxels = 0;
   double seconds = 0, updateSeconds = 0;
 };

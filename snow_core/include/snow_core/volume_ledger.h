@@ -46,6 +46,14 @@ class VolumeLedger {
   /// shared out over the positive rests. A shortfall becomes the debt (the factor is then 0).
   double restScale(const std::vector<double>& rests, double renorm);
 
+  /// A layer (flux_deposit.h) gained @a rest [m^3] less than it placed: pooled as a crumb from
+  /// @a at when positive, a debt when negative (an over-gain).
+  void rest(double rest, const Vec3d& at, const Vec3d& normal) {
+    if (rest > 0.0)
+      addCrumb(rest, at, normal);
+    else
+      debt_ -= rest;
+  }
   /// Pool a crumb of @a volume from @a at, surface normal @a normal.
   void addCrumb(double volume, const Vec3d& at, const Vec3d& normal) {
     crumbs_.volume += volume;

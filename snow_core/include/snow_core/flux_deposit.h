@@ -1,0 +1,113 @@
+#pragma once
+/// @file flux_deposit.h
+/// @brief Deposition by accumulated flux: the snow volume that packages settle during a
+/// sub-step is gathered per surface voxel, spread over the surface by a compact tangential
+/// kernel, and the snow level sets grow by the resulting layer thickness in a few passes.
+/// @details The level sets are written once per sub-step however many packages settle, so the
+/// deposit's noise is set by the number of packages, not by the cost of level-set updates.
+///
+/// Spreading: a source voxel c holding volume V_c, with the mean interface normal n_c of what
+/// settled there, gives every voxel t of its object's band whose own normal agrees with n_c
+/// (n_t . n_c > 1/2) and can hold snow (FluxSettings::minUp: the angle of repose) the thickness
+///
+///     h_t = V_c W(d_t) / sum_s a_s W(d_s),   W(d) = (1 - (d/R)^2)^2 for d < R,
+///
+/// where d is the distance from c across n_c (along the surface), R the kernel radius and
+/// a_s = delta(phi_s) |grad phi_s| dx^3 the interface area voxel s carries (a cosine delta
+/// 1.5 voxels wide, on the union of all snow grids). Hence sum_s a_s h_s = V_c: the layer
+/// holds the volume by construction. Band voxels off the interface get the thickness of the
+/// interface point below them, so phi - h is the offset surface.
+///
+/// Growth: phi <- phi - h in passes of at most FluxSettings::maxPass each, every pass followed
+/// by a masked re-distancing (LevelSetTracker::normalize over the written voxels) and the
+/// bound phi_snow <= phi_solid (snow is snow union solid). The gain is measured on the union
+/// with the same one-voxel Heaviside as the per-package deposits (LocalLevelSetUpdater).
+
+#include <openvdb/openvdb.h>
+
+#include <vector>
+
+#include "snow_core/field.h"
+
+namespace snow {
+
+/// Settled volume of one sub-step, per object and surface voxel.
+class FluxAccumulator {
+ public:
+  FluxAccumulator(size_t objects, double voxelSize);
+
+  /// Book @a volume [m^3] settled at @a at (on the interface of object @a object) where the
+  /// interface has unit normal @a normal.
+  void add(size_t object, const Vec3d& at, const Vec3d& normal, double volume);
+  double total() const { return total_; }
+  bool empty() const { return total_ <= 0.0; }
+  void clear();
+
+  /// One source voxel: the volume settled nearest to it, its centroid and mean normal.
+  struct Source {
+    Coord ijk;
+    Vec3d at{0.0}, normal{0.0};
+    double volume = 0;
+  };
+  /// The sources of @a object in a fixed (coordinate) order.
+  std::vector<Source> sources(size_t object) const;
+  size_t objects() const { return cells_.size(); }
+  double voxelSize() const { return dx_; }
+
+ private:
+  // Raw settles (at and normal weighted by volume), merged per voxel on read.
+  std::vector<std::vector<Source>> cells_;
+  double dx_, total_ = 0.0;
+};
+
+struct FluxSettings {
+  double kernelRadius = 0.0;  ///< R [m]: support radius of the tangential biweight kernel
+  double maxPass = 0.0;       ///< the thickest layer [m] one pass adds before re-distancing
+  /// The repose rule: a voxel holds snow only where its normal n has n . up >= minUp
+  /// (sin theta_AOR: no steeper than the angle of repose); snow is spread over those only.
+  Vec3d up{0.0, 0.0, 1.0};
+  double minUp = -1.0;
+  /// A source needs this share of its kernel's flat-ground interface area (pi R^2 / 3)
+  /// among the voxels it may spread over, else it is a stray.
+  double minArea = 0.1;
+};
+
+/// The layer of one sub-step (spreadFlux): a thickness per voxel of each object.
+struct FluxLayer {
+  std::vector<openvdb::DoubleGrid::Ptr> thickness;  ///< per object [m]; null: nothing on it
+  double spread = 0;        ///< volume the kernel laid on the surface (sum a h) [m^3]
+  double maxThickness = 0;  ///< the thickest voxel [m]
+  /// Sources that found too little interface of their object in reach (volume not laid
+  /// down): the caller packs them. Position and normal in world units.
+  std::vector<Vec3d> strayAt, strayNormal;
+  std::vector<double> strayVolume;
+  /// The voxels growth changes (those with a thickness and their neighbours), sorted, unique.
+  std::vector<Coord> region;
+};
+
+/// @brief Spread the settled volume of @a acc over the surface of @a snow (one snow grid per
+/// object) with the kernel and repose rule of @a s. Reads the grids only. A source whose
+/// kernel finds less than FluxSettings::minArea of its kernel's flat-ground interface area
+/// among the voxels that may take it is a stray: normalising by a sliver of area would lay
+/// an unbounded thickness there. Runs in the caller's TBB arena; the result does not depend
+/// on the thread count.
+FluxLayer spreadFlux(const std::vector<FloatGrid*>& snow, const FluxAccumulator& acc,
+                     const FluxSettings& s);
+
+/// What growLayer did.
+struct FluxGrowth {
+  double gain = 0;  ///< measured gain of the union snow volume over the layer's region [m^3]
+  int passes = 0;   ///< ceil(scale * maxThickness / maxPass), at least 1
+};
+
+/// @brief Grow @a snow (modified in place) by @a scale times @a layer: phi <- phi - scale h in
+/// passes of at most @a maxPass [m] each, every pass re-distanced over what it wrote and
+/// bounded by the solids @a solids (one per snow grid). A negative @a scale takes snow back
+/// on the same pattern (the caller's volume corrections). The pattern is the one spreadFlux
+/// made before any growth: re-spreading after the surface moved would normalise by the area
+/// the sources' kernels still see of it.
+FluxGrowth growLayer(const std::vector<FloatGrid*>& snow,
+                     const std::vector<const FloatGrid*>& solids, const FluxLayer& layer,
+                     double maxPass, double scale = 1.0);
+
+}  // namespace snow

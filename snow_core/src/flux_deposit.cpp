@@ -1,0 +1,265 @@
+#include "snow_core/flux_deposit.h"
+
+#include <openvdb/tools/LevelSetTracker.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace snow {
+
+namespace {
+constexpr double kPiFlux = 3.14159265358979323846;
+using DoubleGrid = openvdb::DoubleGrid;
+
+/// A target voxel and the kernel weight a source gives it.
+struct Weighted {
+  Coord ijk;
+  double weight;
+};
+
+/// Sources are spread in chunks of this many: each chunk's weights are computed in parallel,
+/// then added in source order, so the sums do not depend on the thread count.
+constexpr size_t kChunk = 8192;
+
+Vec3d centre(const Coord& c, double dx) { return Vec3d(c.x(), c.y(), c.z()) * dx; }
+
+/// One-voxel linear-ramp Heaviside, exact for a plane (the per-package deposits' measure).
+double heaviside(double phi, double dx) { return std::clamp(0.5 - phi / dx, 0.0, 1.0); }
+}  // namespace
+
+FluxAccumulator::FluxAccumulator(size_t objects, double voxelSize)
+    : cells_(objects), dx_(voxelSize) {}
+
+void FluxAccumulator::add(size_t object, const Vec3d& at, const Vec3d& normal, double volume) {
+  if (!(volume > 0.0)) return;
+  const Vec3d s = at / dx_;
+  const Coord ijk(int(std::lround(s.x())), int(std::lround(s.y())), int(std::lround(s.z())));
+  cells_[object].push_back(Source{ijk, at * volume, normal * volume, volume});
+  total_ += volume;
+}
+
+void FluxAccumulator::clear() {
+  for (auto& c : cells_) c.clear();
+  total_ = 0.0;
+}
+
+std::vector<FluxAccumulator::Source> FluxAccumulator::sources(size_t object) const {
+  std::vector<Source> in = cells_[object];
+  std::stable_sort(in.begin(), in.end(),
+                   [](const Source& a, const Source& b) { return a.ijk < b.ijk; });
+  std::vector<Source> out;
+  for (const Source& s : in) {
+    if (out.empty() || out.back().ijk != s.ijk)
+      out.push_back(Source{s.ijk, Vec3d(0.0), Vec3d(0.0), 0.0});
+    out.back().at += s.at;
+    out.back().normal += s.normal;
+    out.back().volume += s.volume;
+  }
+  for (Source& s : out) {
+    s.at /= s.volume;
+    const double l = s.normal.length();
+    s.normal = l > 0.0 ? s.normal / l : Vec3d(0.0, 0.0, 1.0);
+  }
+  return out;
+}
+
+namespace {
+
+/// The kernel, the smeared delta and the reach of one growByFlux call.
+struct Spreader {
+  Spreader(const std::vector<FloatGrid*>& snow, const FluxSettings& s, double dx)
+      : dx(dx),
+        dx3(dx * dx * dx),
+        w(snow[0]->background()),
+        R(std::max(s.kernelRadius, 0.5 * dx)),
+        eps(1.5 * dx),
+        minNorm(s.minArea * kPiFlux * R * R / 3.0),
+        reach(int(std::ceil(std::max(R, w + 2.0 * dx) / dx))),
+        grids(snow.begin(), snow.end()),
+        s(s) {}
+  double kernel(double d2) const {
+    const double q = d2 / (R * R);
+    return q < 1.0 ? (1.0 - q) * (1.0 - q) : 0.0;
+  }
+  double delta(double phi) const {
+    return std::fabs(phi) < eps ? 0.5 / eps * (1.0 + std::cos(kPiFlux * phi / eps)) : 0.0;
+  }
+  /// The voxels of object @a own that source @a src spreads over, with their kernel weights;
+  /// returns sum_t W_t a_t (the interface area the weights cover), 0 when none is in reach.
+  double weights(const FluxAccumulator::Source& src, const FloatGrid& own, UnionField& uni,
+                 std::vector<Weighted>& list) const;
+
+  double dx, dx3, w, R, eps;
+  double minNorm;  ///< FluxSettings::minArea of the flat-ground integral of W, pi R^2 / 3
+  int reach;
+  std::vector<const FloatGrid*> grids;
+  const FluxSettings& s;
+};
+
+double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& own, UnionField& uni,
+                         std::vector<Weighted>& list) const {
+  FloatGrid::ConstAccessor oa = own.getConstAccessor();
+  auto ownGrad = [&](const Coord& t) {
+    return Vec3d(oa.getValue(t.offsetBy(1, 0, 0)) - oa.getValue(t.offsetBy(-1, 0, 0)),
+                 oa.getValue(t.offsetBy(0, 1, 0)) - oa.getValue(t.offsetBy(0, -1, 0)),
+                 oa.getValue(t.offsetBy(0, 0, 1)) - oa.getValue(t.offsetBy(0, 0, -1))) *
+           (0.5 / dx);
+  };
+  const Vec3d at = src.at, nc = src.normal;
+  double norm = 0.0;
+  for (int a = -reach; a <= reach; ++a)
+    for (int b = -reach; b <= reach; ++b)
+      for (int c = -reach; c <= reach; ++c) {
+        const Coord t = src.ijk.offsetBy(a, b, c);
+        const Vec3d off = centre(t, dx) - at;
+        const double zn = off.dot(nc);
+        if (zn < -w - 0.5 * dx || zn > w + 2.0 * dx) continue;
+        const double wk = kernel(std::max(0.0, off.lengthSqr() - zn * zn));
+        if (wk <= 0.0) continue;
+        const float v = oa.getValue(t);
+        if (v <= -float(w)) continue;  // deep inside: stays inside
+        if (!oa.isValueOn(t)) {
+          // Outside the band: extended where the surface will move out to it.
+          if (zn > 0.0) list.push_back({t, wk});
+          continue;
+        }
+        const Vec3d g = ownGrad(t);
+        const double gl = g.length();
+        if (!(gl > 0.5) || g.dot(nc) <= 0.5 * gl) continue;  // another face
+        if (g.dot(s.up) < s.minUp * gl) continue;            // steeper than snow rests on
+        list.push_back({t, wk});
+        const float u = uni.voxel(t);
+        if (std::fabs(u) < eps) norm += wk * delta(u) * uni.gradVoxel(t).length() * dx3;
+      }
+  return norm;
+}
+
+/// Thickness [m] per voxel of object @a o from its sources, summed in source order.
+DoubleGrid::Ptr spreadObject(const Spreader& sp, const FloatGrid& own,
+                             const std::vector<FluxAccumulator::Source>& src, FluxLayer& out) {
+  DoubleGrid::Ptr thick = DoubleGrid::create(0.0);
+  DoubleGrid::Accessor hacc = thick->getAccessor();
+  const size_t n = src.size();
+  for (size_t c0 = 0; c0 < n; c0 += kChunk) {
+    const size_t c1 = std::min(n, c0 + kChunk);
+    std::vector<std::vector<Weighted>> lists(c1 - c0);
+    std::vector<double> norms(c1 - c0, 0.0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(c0, c1, 16),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                        UnionField uni(sp.grids, sp.dx);
+                        for (size_t i = r.begin(); i < r.end(); ++i)
+                          norms[i - c0] = sp.weights(src[i], own, uni, lists[i - c0]);
+                      });
+    for (size_t i = c0; i < c1; ++i) {
+      const double norm = norms[i - c0];
+      // Too little interface of this object in reach: h = V W / norm is unbounded as norm
+      // goes to 0, so the source is packed instead.
+      if (!(norm >= sp.minNorm)) {
+        out.strayAt.push_back(src[i].at);
+        out.strayNormal.push_back(src[i].normal);
+        out.strayVolume.push_back(src[i].volume);
+        continue;
+      }
+      const double k = src[i].volume / norm;
+      for (const Weighted& t : lists[i - c0])
+        hacc.setValueOn(t.ijk, hacc.getValue(t.ijk) + k * t.weight);
+      out.spread += src[i].volume;
+    }
+  }
+  return thick;
+}
+
+/// phi <- phi - h in @a passes passes, each re-distanced over what it wrote and bounded by
+/// the solid (snow is snow union solid); the band keeps its half width.
+void growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const FloatGrid*>& solids,
+                const std::vector<DoubleGrid::Ptr>& thick, double scale, int passes) {
+  const float fw = float(snow[0]->background());
+  for (int pass = 0; pass < passes; ++pass) {
+    for (size_t o = 0; o < snow.size(); ++o) {
+      if (!thick[o]) continue;
+      FloatGrid::Accessor a = snow[o]->getAccessor();
+      openvdb::MaskGrid mask(false);
+      openvdb::MaskGrid::Accessor m = mask.getAccessor();
+      for (auto it = thick[o]->cbeginValueOn(); it; ++it) {
+        const Coord c = it.getCoord();
+        const float nv = float(double(a.getValue(c)) - *it * scale / passes);
+        if (nv <= -fw)
+          a.setValueOff(c, -fw);
+        else if (nv < fw)
+          a.setValueOn(c, nv);
+        for (int x = -1; x <= 1; ++x)
+          for (int y = -1; y <= 1; ++y)
+            for (int z = -1; z <= 1; ++z) m.setValueOn(c.offsetBy(x, y, z));
+      }
+      // Re-distance what the pass wrote; phi - h is already close to a distance there.
+      openvdb::tools::LevelSetTracker<FloatGrid> tracker(*snow[o]);
+      tracker.setNormCount(2);
+      tracker.normalize(&mask.tree());
+      FloatGrid::ConstAccessor sa = solids[o]->getConstAccessor();
+      for (auto it = mask.cbeginValueOn(); it; ++it) {
+        const Coord c = it.getCoord();
+        if (!a.isValueOn(c)) continue;
+        const float v = std::min(a.getValue(c), sa.getValue(c));
+        if (v <= -fw)
+          a.setValueOff(c, -fw);
+        else if (v >= fw)
+          a.setValueOff(c, fw);
+        else
+          a.setValueOn(c, v);
+      }
+    }
+  }
+}
+
+}  // namespace
+
+FluxLayer spreadFlux(const std::vector<FloatGrid*>& snow, const FluxAccumulator& acc,
+                     const FluxSettings& s) {
+  FluxLayer out;
+  out.thickness.resize(snow.size());
+  if (snow.empty() || acc.empty()) return out;
+  const Spreader sp(snow, s, acc.voxelSize());
+  for (size_t o = 0; o < snow.size(); ++o) {
+    const std::vector<FluxAccumulator::Source> src = acc.sources(o);
+    if (!src.empty()) out.thickness[o] = spreadObject(sp, *snow[o], src, out);
+  }
+  for (const DoubleGrid::Ptr& t : out.thickness) {
+    if (!t) continue;
+    for (auto it = t->cbeginValueOn(); it; ++it) {
+      out.maxThickness = std::max(out.maxThickness, std::fabs(*it));
+      const Coord c = it.getCoord();
+      for (int a = -1; a <= 1; ++a)
+        for (int b = -1; b <= 1; ++b)
+          for (int d = -1; d <= 1; ++d) out.region.push_back(c.offsetBy(a, b, d));
+    }
+  }
+  std::sort(out.region.begin(), out.region.end());
+  out.region.erase(std::unique(out.region.begin(), out.region.end()), out.region.end());
+  return out;
+}
+
+FluxGrowth growLayer(const std::vector<FloatGrid*>& snow,
+                     const std::vector<const FloatGrid*>& solids, const FluxLayer& layer,
+                     double maxPass, double scale) {
+  FluxGrowth out;
+  if (snow.empty() || layer.region.empty() || scale == 0.0) return out;
+  const double dx = snow[0]->voxelSize()[0];
+  const std::vector<const FloatGrid*> grids(snow.begin(), snow.end());
+  auto unionVolume = [&]() {
+    UnionField uni(grids, dx);
+    double v = 0.0;
+    for (const Coord& c : layer.region) v += heaviside(uni.voxel(c), dx);
+    return v * dx * dx * dx;
+  };
+  const double before = unionVolume();
+  // Bounded: the thickest voxel is finite (spreadFlux's area floor), so are the passes.
+  const double thickest = std::fabs(scale) * layer.maxThickness;
+  out.passes = std::max(1, int(std::ceil(thickest / std::max(maxPass, 1e-3 * dx))));
+  growPasses(snow, solids, layer.thickness, scale, out.passes);
+  out.gain = unionVolume() - before;
+  return out;
+}
+
+}  // namespace snow

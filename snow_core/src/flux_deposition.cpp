@@ -1,0 +1,86 @@
+// What happens when a package settles, done by accumulated flux. See flux_deposition.h.
+#include "snow_core/flux_deposition.h"
+
+#include <chrono>
+#include <cmath>
+
+namespace snow {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+// The layer holds its volume as far as the smeared delta measures its area: the difference is
+// grown (or taken back) on the same pattern this many times at most, to this tolerance.
+constexpr int kCorrections = 3;
+constexpr double kCorrectionTolerance = 1e-4;
+}  // namespace
+
+FluxDeposition::FluxDeposition(Scene& scene, const StageParams& p, double thetaAorRad,
+                               const Vec3d& down, VolumeLedger& ledger, StageStats& stats,
+                               tbb::task_arena& arena, PackageDeposition& packages)
+    : scene_(scene),
+      p_(p),
+      ledger_(ledger),
+      stats_(stats),
+      arena_(arena),
+      packages_(packages),
+      acc_(scene.objectCount(), scene.voxelSize()) {
+  for (size_t i = 0; i < scene.objectCount(); ++i) {
+    snows_.push_back(&scene.snow(i));
+    solids_.push_back(&scene.solid(i));
+  }
+  settings_.kernelRadius = p.kernelRadius * scene.voxelSize();
+  settings_.maxPass = 0.5 * scene.voxelSize();
+  settings_.up = -down;
+  settings_.minUp = std::sin(thetaAorRad);
+  settles_.batches = p.batches;
+}
+
+void FluxDeposition::settle(const Package& pk, const Event& ev) {
+  acc_.add(size_t(ev.deposit.object), ev.impact, ev.normal, pk.volume);
+  settles_.add(ev.impact, pk.volume, pk.batch);
+  lastAt_ = ev.impact;
+  lastNormal_ = ev.normal;
+}
+
+void FluxDeposition::update(bool relax) {
+  if (acc_.empty()) return;
+  const auto t0 = Clock::now();
+  FluxLayer layer;
+  FluxGrowth g;
+  arena_.execute([&] {
+    layer = spreadFlux(snows_, acc_, settings_);
+    g = growLayer(snows_, solids_, layer, settings_.maxPass);
+  });
+  const double placed = layer.spread;
+  double gained = g.gain;
+  stats_.growthPasses += uint64_t(g.passes);
+  // The layer holds its volume as far as the smeared delta measures its area: the difference
+  // is grown (or taken back) on the same pattern, a bounded number of times.
+  for (int it = 0; it < kCorrections && placed > 0.0 &&
+                   std::fabs(placed - gained) > kCorrectionTolerance * placed;
+       ++it) {
+    const double scale = (placed - gained) / placed;
+    arena_.execute([&] { g = growLayer(snows_, solids_, layer, settings_.maxPass, scale); });
+    gained += g.gain;
+    stats_.growthPasses += uint64_t(g.passes);
+  }
+  ledger_.deposit(gained);
+  // What the measure still misses goes out again with the crumbs; an over-gain is a debt.
+  ledger_.rest(placed - gained, lastAt_, lastNormal_);
+  acc_.clear();
+  packages_.written(layer.region);
+  for (size_t i = 0; i < layer.strayVolume.size(); ++i) {
+    stats_.stray += layer.strayVolume[i];
+    packages_.pack(layer.strayVolume[i], layer.strayAt[i]);
+  }
+  if (relax && p_.avalancheDepth > 0.0)
+    for (const auto& r : packages_.avalanche()) settles_.add(r.at, -r.volume, -1);
+  ++stats_.updates;
+  ++stats_.subSteps;
+  stats_.updateSeconds += since(t0);
+}
+
+}  // namespace snow

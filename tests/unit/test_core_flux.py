@@ -1,0 +1,122 @@
+"""The flux deposition of snow_core (flux_deposit.h) on numpy scenes: conservation, uniform
+layers, the slope bound, thread independence and the batches' error estimate."""
+
+import numpy as np
+import pytest
+
+import snow_core as sc
+from tests.helpers.meshes import box, icosphere
+from tests.helpers.volumes import closes
+
+CALM = sc.Wind(speed=0.0)
+
+
+def flux_params(volume, origin, u, v, count, radius=0.03, temperature=-15.0, voxel=0.02, **kw):
+    p = sc.StageParams()
+    p.deposition = "flux"
+    p.temperature = temperature
+    p.volume = volume
+    p.source_origin, p.source_u, p.source_v = origin, u, v
+    p.package_radius = radius
+    p.min_slide_radius = max(0.6 * radius, 0.9 * voxel)
+    p.package_count = count
+    for k, val in kw.items():
+        setattr(p, k, val)
+    return p
+
+
+def flat_scene(depth, voxel=0.03, count=80000, seed=1, **kw):
+    """A 2.4 m slab under `depth` of snow from a 1.6 m square source."""
+    scene = sc.Scene(voxel_size=voxel, half_width=3)
+    scene.add_object("ground", *box((-1.2, -1.2, -0.3), (1.2, 1.2, 0.0)), 0.5)
+    area = 1.6**2
+    p = flux_params(
+        depth * area, (-0.8, -0.8, 0.6), (1.6, 0, 0), (0, 1.6, 0), count, voxel=voxel, seed=seed,
+        **kw,
+    )  # fmt: skip
+    before = scene.snow_volume()
+    stats = scene.run_stage(CALM, p)
+    return scene, stats, area, before
+
+
+@pytest.mark.parametrize("voxels", [0.5, 2.0, 4.0])
+def test_flat_layer_is_uniform_and_holds_its_volume(voxels):
+    # A layer of 0.5, 2 and 4 voxels from light packages: the level set's snow volume equals
+    # what the packages brought down (emitted - left - discarded) within 1 % for layers of 2
+    # voxels and more, 3 % below (a thin layer's volume rests on the one-voxel Heaviside).
+    voxel = 0.03
+    scene, stats, area, before = flat_scene(voxels * voxel, voxel=voxel)
+    assert closes(stats) < 1e-3
+    brought = stats.emitted - stats.left - stats.discarded
+    gained = scene.snow_volume() - before
+    assert gained == pytest.approx(brought, rel=0.01 if voxels >= 2 else 0.03)
+    # Away from the source edges the depth is uniform: 20 cm cells within 2.5 % RMS, the
+    # bound of the per-package flat fixture (80000 packages, 1250 a cell: independent draws
+    # would scatter a cell by 2.8 %), and the mean is the snowfall depth within 2 %.
+    d = scene.depth_raster((-0.4, -0.39), 0.01, 80, 80)
+    cells = d.reshape(4, 20, 4, 20).mean(axis=(1, 3))
+    assert cells.std() / cells.mean() < 0.025, cells
+    assert d.mean() == pytest.approx(voxels * voxel, rel=0.02)
+    assert (d > 0).mean() == 1.0  # a cover, not confetti
+    assert stats.subSteps >= 4 and stats.growthPasses >= stats.subSteps
+
+
+def test_flux_threads_do_not_change_results():
+    def run(threads):
+        scene = sc.Scene(voxel_size=0.02, half_width=3)
+        scene.add_object("ground", *box((-1.0, -1.0, -0.2), (1.0, 1.0, 0.0)), 0.5)
+        scene.add_object("sphere", *icosphere((0, 0, 0.4), 0.4, 3), 0.5)
+        p = flux_params(0.05, (-0.5, -0.5, 1.2), (1, 0, 0), (0, 1, 0), 8000, temperature=-5.0)
+        p.threads, p.seed = threads, 7
+        return scene, scene.run_stage(CALM, p)
+
+    (a, sa), (b, sb) = run(1), run(2)
+    sa, sb = sa.as_dict(), sb.as_dict()
+    for key in sa:
+        if "econds" not in key:
+            assert sa[key] == sb[key], key
+    ra = a.depth_raster((-0.8, -0.8), 0.02, 80, 80)
+    np.testing.assert_array_equal(ra, b.depth_raster((-0.8, -0.8), 0.02, 80, 80))
+
+
+def test_flux_sphere_holds_the_slope_bound_and_closes():
+    scene = sc.Scene(voxel_size=0.02, half_width=3)
+    scene.add_object("ground", *box((-1.0, -1.0, -0.2), (1.0, 1.0, 0.0)), 0.5)
+    scene.add_object("sphere", *icosphere((0, 0, 0.4), 0.4, 3), 0.5)
+    before = scene.snow_volume()
+    p = flux_params(0.2, (-0.5, -0.5, 1.2), (1, 0, 0), (0, 1, 0), 40000, temperature=-8.0)
+    stats = scene.run_stage(CALM, p)
+    assert closes(stats) < 1e-3
+    # The stage ends: the sub-steps, at most 8 rounds that settle what the relaxation sheds,
+    # and one closing round.
+    assert stats.subSteps <= p.sub_steps + 9
+    assert stats.maxSlopeDeg <= 90 - stats.thetaAORDeg + 5
+    brought = stats.emitted - stats.left - stats.discarded
+    assert scene.snow_volume() - before == pytest.approx(brought, rel=0.03)
+    # Nothing on the sphere where its normal is flatter than the angle of repose allows.
+    el = np.radians(np.arange(0, 91, 5))
+    az = np.radians(np.arange(0, 360, 10))
+    E, A = np.meshgrid(el, az)
+    d = np.c_[(np.cos(E) * np.cos(A)).ravel(), (np.cos(E) * np.sin(A)).ravel(), np.sin(E).ravel()]
+    probe = np.array([0, 0, 0.4]) + d * (0.4 + 1.5 * 0.02)
+    cover = (scene.sample_phi(probe) < 0).reshape(E.shape).mean(axis=0)
+    assert cover[np.degrees(el) < sc.theta_aor_deg(-8.0) - 5].max() == 0.0
+    assert cover[-1] == 1.0  # the cap is covered
+
+
+def test_error_estimate_matches_the_spread_over_seeds():
+    # The reported standard error of each 20 cm cell's deposit against the standard deviation
+    # of that deposit over eight seeds: an honest estimator puts their median ratio near 1.
+    # With eight seeds the sample deviation itself scatters by 1/sqrt(2*7) = 27 %, and the
+    # median over cells removes most of that, so [0.67, 1.5] is a fair bound.
+    from coupler.output.depth_error import batch_depths, standard_error
+
+    deposits, errors = [], []
+    for seed in range(1, 9):
+        scene, _, _, _ = flat_scene(0.02, voxel=0.03, count=4000, seed=seed)
+        layers = batch_depths(scene.last_settles(), (-0.7, -0.7), 0.2, (8, 8), 0.06)
+        deposits.append(layers.sum(axis=0))
+        errors.append(standard_error(layers))
+    spread = np.std(deposits, axis=0, ddof=1)
+    ratio = np.median(np.mean(errors, axis=0) / spread)
+    assert 0.67 <= ratio <= 1.5, ratio
