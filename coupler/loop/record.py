@@ -65,6 +65,17 @@ class ErrorRecord:
 
 
 @dataclass
+class PieceRecord:
+    """One piece of a stage split by ``snowfall.maxStageChange`` (:mod:`coupler.loop.pieces`)."""
+
+    fraction: float  # share of the stage's snow (and erosion time)
+    surfaceChange: float  # [m] largest change of the column depth over the piece
+    emitted: float  # [m³]
+    remeshed: bool  # the CFD meshed and solved the piece's surface
+    windReason: str
+
+
+@dataclass
 class StageRecord:
     """One complete stage, as listed in ``stats.json``."""
 
@@ -86,12 +97,15 @@ class StageRecord:
     seconds: dict[str, float]
     erosion: ErosionRecord | None = None
     error: ErrorRecord | None = None
+    pieces: list[PieceRecord] = field(default_factory=list)  # with snowfall.maxStageChange > 0
 
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
         for optional in ("erosion", "error"):
             if out[optional] is None:
                 del out[optional]
+        if not self.pieces:
+            del out["pieces"]
         return out
 
     @classmethod
@@ -102,6 +116,7 @@ class StageRecord:
             values["erosion"] = ErosionRecord(**data["erosion"])
         if "error" in data:
             values["error"] = ErrorRecord(**data["error"])
+        values["pieces"] = [PieceRecord(**piece) for piece in data.get("pieces", [])]
         return cls(**values)
 
 
