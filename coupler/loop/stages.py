@@ -20,14 +20,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyvista as pv
 from tqdm import tqdm
 
 import snow_core
 from coupler.case import layout
 from coupler.case.checks import check_objects_reach
 from coupler.case.lock import case_lock
-from coupler.config import Wind, load_properties
+from coupler.config import SnowProperties, Wind, load_properties
 from coupler.loop.core import (
+    ERROR_CELL,
     Box,
     build_scene,
     check_source,
@@ -38,11 +40,19 @@ from coupler.loop.core import (
 )
 from coupler.loop.erosion import erode
 from coupler.loop.pieces import PiecePlanner, piece_stream, surface_change
-from coupler.loop.record import ErosionRecord, PieceRecord, RunStats, StageRecord, Volumes
+from coupler.loop.record import (
+    ErosionRecord,
+    ErrorRecord,
+    PieceRecord,
+    RunStats,
+    StageRecord,
+    Volumes,
+)
 from coupler.loop.resume import completed_stages, discard_incomplete, file_sha1, inputs_fingerprint
 from coupler.loop.reuse import Decision
 from coupler.loop.wind import StageWind
 from coupler.output import loads as snow_loads
+from coupler.output.depth_error import depth_error
 from coupler.output.files import STATS_FILE, write_json, write_series
 from coupler.output.stage import depth_raster, write_stage
 from coupler.wind.friction import read_friction
@@ -97,6 +107,7 @@ class StageLoop:
         reach = self.scene_box.union(source)
         self.domain = Box(reach.lo.copy(), reach.hi + np.array([0.0, 0.0, 5.0]))
         self.wind = StageWind(self.case_dir, self.props, self.scene_box, self.domain, np_ranks)
+        self.error: np.ndarray | None = None  # the depth's standard error so far [m]
         self.planner = PiecePlanner.from_props(self.props)
 
     def start_stage(self, resume: bool) -> int:
@@ -108,7 +119,9 @@ class StageLoop:
             return 0
         self.stats = stats
         last = stats.stages[-1]
-        self.scene.load(str(layout.stage_dir(self.case_dir, last.stage) / "snow.vdb"))
+        folder = layout.stage_dir(self.case_dir, last.stage)
+        self.scene.load(str(folder / "snow.vdb"))
+        self.error = previous_error(folder)
         self.wind.restore(last)
         if last.pieces:  # the planner goes on from the last piece's measured change
             self.planner.measured(last.pieces[-1].surfaceChange, last.pieces[-1].fraction)
@@ -135,10 +148,8 @@ class StageLoop:
         last = runs[-1]
         with timer.phase("write"):
             folder = layout.stage_dir(self.case_dir, stage)
-            box, voxel = self.scene_box, self.props.level_set.voxel_size
-            write_stage(
-                folder, self.scene, box.lo, box.hi, voxel, last.sampled, self.trace, self.loads
-            )
+            raster = self.depth_raster()
+            write_stage(folder, self.scene, raster, last.sampled, self.trace, loads=self.loads)
         first = runs[0].decision
         decision = Decision(
             any(r.decision.solve for r in runs), first.warm_start, first.reason, first.moved
@@ -153,6 +164,7 @@ class StageLoop:
             cells=self.wind.cells(last.decision),
             seconds={k: round(v, 3) for k, v in timer.seconds.items()},
             erosion=merge_erosion([r.erosion for r in runs]),
+            error=error_record([r.core for r in runs], self.props),
             pieces=pieces,
         )
         self.stats.stages.append(record)
@@ -195,6 +207,8 @@ class StageLoop:
             core = run_core(self.scene, wind, params, stage, self.trace, bar)
         if erosion is not None:
             erosion.hops = int(core.hops)  # landings that did not settle: saltated on
+        if self.props.packages.deposition == "flux":
+            self.add_error()
         change = 0.0
         if depth_before is not None:
             depth, spacing = self.depth()
@@ -210,6 +224,27 @@ class StageLoop:
         raster = depth_raster(self.scene, box.lo, box.hi, self.props.level_set.voxel_size)
         nx, ny = int(raster.dimensions[0]), int(raster.dimensions[1])
         return np.asarray(raster.point_data["depth"]).reshape(ny, nx), float(raster.spacing[0])
+
+    def add_error(self) -> None:
+        """Add the last core run's standard error of the depth (flux deposition) in
+        quadrature to the error so far: pieces and stages are independent samples."""
+        box, props = self.scene_box, self.props
+        raster = depth_raster(self.scene, box.lo, box.hi, props.level_set.voxel_size)
+        kernel = props.packages.kernel_radius * props.level_set.voxel_size
+        self.error = depth_error(self.scene.last_settles(), raster, kernel, self.error)
+
+    def depth_raster(self) -> pv.ImageData:
+        """The stage's depth raster; with the flux deposition also ``depthError``, the
+        standard error of the depth after this stage (its pieces' and the earlier stages'
+        added in quadrature)."""
+        box, props = self.scene_box, self.props
+        raster = depth_raster(self.scene, box.lo, box.hi, props.level_set.voxel_size)
+        if self.error is not None:
+            # Kept as written (float32), so a resumed run continues from the same values.
+            error = self.error.astype(np.float32)
+            raster.point_data["depthError"] = error
+            self.error = error.astype(float)
+        return raster
 
     def run(
         self, resume: bool = False, on_stage: Callable[[StageRecord], None] | None = None
@@ -288,6 +323,34 @@ def merge_erosion(records: list[ErosionRecord | None]) -> ErosionRecord | None:
     )
 
 
+def error_record(cores: list[snow_core.StageStats], props: SnowProperties) -> ErrorRecord | None:
+    """The stage's Monte-Carlo error (flux deposition only). Of a stage run in pieces, the
+    relative error is the largest piece's (each piece carries its share of the snow)."""
+    if props.packages.deposition != "flux":
+        return None
+    worst = max(cores, key=lambda c: c.relativeError)
+    return ErrorRecord(
+        relative=worst.relativeError,
+        cells=worst.errorCells,
+        cell=ERROR_CELL,
+        batches=props.packages.batches,
+        target=props.snowfall.target_error,
+        packagesNeeded=max(c.packagesNeeded for c in cores),
+        subSteps=sum(c.subSteps for c in cores),
+    )
+
+
+def previous_error(folder: Path) -> np.ndarray | None:
+    """The depth's standard error a complete stage wrote (None without one)."""
+    path = folder / "depth.vti"
+    if not path.exists():
+        return None
+    raster = pv.read(path)
+    if "depthError" not in raster.point_data:
+        return None
+    return np.asarray(raster.point_data["depthError"], dtype=float)
+
+
 def wind_fields(wind: Wind, decision: Decision) -> dict[str, Any]:
     """The record's fields that say which wind the stage had and why."""
     return {
@@ -303,6 +366,17 @@ def summary_line(record: StageRecord) -> str:
     wind = "remeshed" if record.remeshed else record.windReason
     erosion = record.erosion
     scour = f"eroded {v.eroded:.3g} m³, {erosion.hops} hops; " if erosion is not None else ""
+    error = record.error
+    if error is not None:
+        scour += (
+            f"depth error {error.relative:.1%} over {error.cells} cells of {error.cell:g} m "
+            f"({error.batches} batches, {error.subSteps} sub-steps); "
+        )
+        if error.packagesNeeded:
+            scour += (
+                f"the target {error.target:.1%} needed {error.packagesNeeded} packages, "
+                "capped at packages.maxCount; "
+            )
     return (
         f"stage {record.stage}: emitted {v.emitted:.4g} m³, deposited {v.deposited:.4g}, "
         f"left {v.left:.4g}, discarded {v.discarded:.3g} (packed {v.packed:.3g}); "

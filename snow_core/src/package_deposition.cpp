@@ -120,13 +120,14 @@ void PackageDeposition::update() {
   stopped_.clear();
 }
 
-void PackageDeposition::avalanche() {
+std::vector<LocalLevelSetUpdater::Removal> PackageDeposition::avalanche() {
   // Where the update left the snow steeper than the angle of repose, the snow above the repose
   // slope comes down (thesis §3.4.2's slide packages carry it): the level set loses it, the
   // packages take exactly that volume, so the bookkeeping stays closed.
   const double alpha = 0.5 * kPi - thetaAorRad_, x1 = p_.packageRadius;
   // One pass cuts faces up to the cone's depth and shaves taller ones by a layer, and its cut
   // is itself checked by the next pass: pass until nothing is removed.
+  std::vector<LocalLevelSetUpdater::Removal> all;
   for (int pass = 0; pass < kRelaxPasses; ++pass) {
     std::vector<LocalLevelSetUpdater::Removal> removals;
     arena_.execute([&] {
@@ -135,7 +136,9 @@ void PackageDeposition::avalanche() {
     });
     if (removals.empty()) break;
     reEmit(removals);
+    all.insert(all.end(), removals.begin(), removals.end());
   }
+  return all;
 }
 
 void PackageDeposition::reEmit(const std::vector<LocalLevelSetUpdater::Removal>& removals) {
@@ -171,6 +174,14 @@ void PackageDeposition::releaseCrumbs() {
     spawn_(Rest{c.volume, c.at, c.normal, p_.minSlideRadius, 1, false});
   else
     ledger_.discard(c.volume);
+}
+
+void PackageDeposition::packCrumbs() {
+  const VolumeLedger::Crumbs c = ledger_.crumbs();
+  ledger_.clearCrumbs();
+  if (c.volume > 0.0) pack(c.volume, c.at);
+  ledger_.discard(ledger_.crumbs().volume);
+  ledger_.clearCrumbs();
 }
 
 }  // namespace snow
