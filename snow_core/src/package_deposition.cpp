@@ -177,11 +177,10 @@ void PackageDeposition::releaseCrumbs() {
 }
 
 void PackageDeposition::packCrumbs() {
-  const VolumeLedger::Crumbs c = ledger_.crumbs();
-  ledger_.clearCrumbs();
+  // Packing pools what the grid cannot take: that remainder is discarded (booked), not sent out.
+  const VolumeLedger::Crumbs c = ledger_.takeCrumbs();
   if (c.volume > 0.0) pack(c.volume, c.at);
-  ledger_.discard(ledger_.crumbs().volume);
-  ledger_.clearCrumbs();
+  ledger_.discard(ledger_.takeCrumbs().volume);
 }
 
 }  // namespace snow
