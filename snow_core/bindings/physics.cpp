@@ -2,6 +2,7 @@
 #include "snow_core/physics.h"
 
 #include <nanobind/nanobind.h>
+#include <nanobind/stl/string.h>
 
 #include <stdexcept>
 
