@@ -79,11 +79,6 @@ def test_flux_threads_do_not_change_results():
     np.testing.assert_array_equal(ra, b.depth_raster((-0.8, -0.8), 0.02, 80, 80))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="open: the layers pile up on the sphere's cap as a column, 83.0 deg against the "
-    "70.4 deg bound (docs/deposition.md, Open); the stage ends and closes",
-)
 def test_flux_sphere_holds_the_slope_bound_and_closes():
     scene = sc.Scene(voxel_size=0.02, half_width=3)
     scene.add_object("ground", *box((-1.0, -1.0, -0.2), (1.0, 1.0, 0.0)), 0.5)
