@@ -2,7 +2,9 @@
 
 One scene: a ground slab with 1 to 3 objects on it (boxes, spheres, tilted plates,
 overhangs on a post, bowls), temperature -40…0 °C, smoothness 0…1, package radius 1…20
-voxels, wind calm, uniform log-law 0…40 m/s, or a precomputed CFD field scaled to 0…40 m/s.
+voxels, wind calm, uniform log-law 0…40 m/s, or a precomputed CFD field scaled to 0…40 m/s,
+and the deposition: per package (even indices) or by accumulated flux (odd), the flux's
+batches, kernel radius and sub-steps drawn over the ranges its keys allow.
 ``scene_spec(seed, index)`` draws it, ``run_scene(spec, fields)`` meshes it (gmsh), runs one
 core stage and returns the failed invariants (none expected):
 
@@ -30,6 +32,11 @@ SLOPE_TOLERANCE_DEG = 5.0
 BOOKKEEPING = 1e-3
 KINDS = ("box", "sphere", "plate", "overhang", "bowl")
 WINDS = ("calm", "uniform", "cfd")
+DEPOSITIONS = ("package", "flux")
+# The flux keys' ranges (coupler/config/schema.py: packages.batches, kernelRadius, subSteps).
+BATCHES = (2, 64)
+KERNEL_RADIUS = 3.0  # voxels, (0, 3]
+SUB_STEPS = (1, 64)
 
 
 @dataclass
@@ -57,13 +64,23 @@ class SceneSpec:
     speed: float
     direction_deg: float
     cfd_field: int
+    deposition: str = "package"
+    batches: int = 4  # the flux's keys (unused per package)
+    kernel_radius: float = 2.0  # voxels
+    sub_steps: int = 4
     extra: dict[str, Any] = field(default_factory=dict)
 
     def label(self) -> str:
         kinds = "+".join(o.kind for o in self.objects)
+        flux = (
+            f", flux {self.sub_steps} steps, {self.batches} batches, "
+            f"kernel {self.kernel_radius:.2f} vox"
+            if self.deposition == "flux"
+            else ""
+        )
         return (
             f"scene {self.seed}/{self.index}: {kinds}, T={self.temperature:.1f}, "
-            f"r={self.radius_voxels:.1f} vox, wind {self.wind} {self.speed:.1f} m/s"
+            f"r={self.radius_voxels:.1f} vox, wind {self.wind} {self.speed:.1f} m/s{flux}"
         )
 
 
@@ -85,7 +102,7 @@ def scene_spec(seed: int, index: int, n_fields: int = 0) -> SceneSpec:
         )
     winds = WINDS if n_fields else WINDS[:2]
     wind = str(rng.choice(winds, p=[0.2, 0.5, 0.3] if n_fields else [0.3, 0.7]))
-    return SceneSpec(
+    spec = SceneSpec(
         seed=seed,
         index=index,
         voxel=voxel,
@@ -100,6 +117,13 @@ def scene_spec(seed: int, index: int, n_fields: int = 0) -> SceneSpec:
         direction_deg=float(rng.uniform(0.0, 360.0)),
         cfd_field=int(rng.integers(0, max(n_fields, 1))),
     )
+    # Drawn after every other parameter, so a scene's geometry, weather and wind are those
+    # the series drew before the deposition was one of its parameters.
+    spec.deposition = DEPOSITIONS[index % 2]
+    spec.batches = int(rng.integers(BATCHES[0], BATCHES[1] + 1))
+    spec.kernel_radius = float(KERNEL_RADIUS - rng.uniform(0.0, KERNEL_RADIUS))  # (0, 3]
+    spec.sub_steps = int(rng.integers(SUB_STEPS[0], SUB_STEPS[1] + 1))
+    return spec
 
 
 def object_mesh(obj: ObjectSpec, voxel: float) -> tuple[np.ndarray, np.ndarray]:
@@ -212,6 +236,9 @@ def run_scene(
     p.domain_max = tuple(hi + [0.5, 0.5, 2.0])
     p.seed = spec.seed * 100003 + spec.index
     p.threads = threads
+    p.deposition = spec.deposition
+    if spec.deposition == "flux":
+        p.batches, p.kernel_radius, p.sub_steps = spec.batches, spec.kernel_radius, spec.sub_steps
 
     probes = lo + np.random.default_rng(spec.index).random((3000, 3)) * (hi - lo)
     solid_before = scene.sample_solid_phi(probes)
@@ -274,10 +301,22 @@ def tiny_cfd_fields(work: Path, speeds: tuple[float, ...] = (5.0,)) -> list[CfdF
 def coverage(specs: list[SceneSpec]) -> dict[str, Any]:
     """How the drawn scenes cover each parameter range (for the report)."""
     kinds = [o.kind for s in specs for o in s.objects]
+    flux = [s for s in specs if s.deposition == "flux"]
+
+    def span(values: list) -> list:
+        return [min(values), max(values)] if values else []
+
     return {
         "scenes": len(specs),
         "objects": {k: kinds.count(k) for k in KINDS},
         "winds": {w: sum(s.wind == w for s in specs) for w in WINDS},
+        "depositions": {d: sum(s.deposition == d for s in specs) for d in DEPOSITIONS},
+        "flux": {
+            "batches": span([s.batches for s in flux]),
+            "kernelRadius": span([s.kernel_radius for s in flux]),
+            "subSteps": span([s.sub_steps for s in flux]),
+            "winds": {w: sum(s.wind == w for s in flux) for w in WINDS},
+        },
         "temperature": [min(s.temperature for s in specs), max(s.temperature for s in specs)],
         "radiusVoxels": [
             min(s.radius_voxels for s in specs),

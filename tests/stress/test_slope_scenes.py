@@ -19,6 +19,8 @@ normal on a resolved repose face (an exact cone reads up to +1.8°) with margin.
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from benchmarks.stress_scenes import run_scene, scene_spec, tiny_cfd_fields
@@ -35,7 +37,8 @@ def fields(tmp_path_factory):
 
 
 def check(index: int, fields: list) -> None:
-    spec = scene_spec(SEED, index, len(FIELDS))
+    # They broke the bound per package, before the series also drew the deposition.
+    spec = dataclasses.replace(scene_spec(SEED, index, len(FIELDS)), deposition="package")
     result = run_scene(spec, fields)
     assert result["failures"] == [], spec.label()
     assert result["stats"]["deposited"] > 0.0, spec.label()

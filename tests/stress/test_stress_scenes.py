@@ -29,6 +29,7 @@ def test_the_series_covers_every_kind():
     kinds = {o.kind for s in specs for o in s.objects}
     assert kinds == {"box", "sphere", "plate", "overhang", "bowl"}
     assert {s.wind for s in specs} == {"calm", "uniform", "cfd"}
+    assert [s.deposition for s in specs].count("flux") == COUNT // 2
     assert scene_spec(SEED, 3, 1) == specs[3]  # each scene from (seed, index) alone
 
 
