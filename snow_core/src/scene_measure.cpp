@@ -142,15 +142,18 @@ double Scene::maxSlopeDeg() const {
   if (!g) return 0.0;
   MeshData m = toTriangles(*g, 0.0);
   if (m.triangles.empty()) return 0.0;
-  std::vector<const FloatGrid*> solids, snowOnly{g.get()};
-  for (const auto& o : objects_) solids.push_back(o.solid.get());
+  std::vector<const FloatGrid*> solids, snows;
+  for (const auto& o : objects_) {
+    solids.push_back(o.solid.get());
+    snows.push_back(o.snow.get());
+  }
   struct Face {
     double slope, area;
   };
   std::vector<Face> faces(m.triangles.size(), Face{-1.0, 0.0});
   tbb::parallel_for(tbb::blocked_range<size_t>(0, m.triangles.size()),
                     [&](const tbb::blocked_range<size_t>& r) {
-                      UnionField solid(solids, dx_), snow(snowOnly, dx_);
+                      UnionField solid(solids, dx_), snow(snows, dx_);
                       for (size_t f = r.begin(); f < r.end(); ++f) {
                         const auto& t = m.triangles[f];
                         const Vec3d a(m.points[t[0]]), b(m.points[t[1]]), c(m.points[t[2]]);
@@ -165,6 +168,11 @@ double Scene::maxSlopeDeg() const {
                         // dual-contoured mesh scatter by +-10 deg on steep faces (an exact
                         // 74.6 deg cone reads 84 deg), the central-difference gradient does
                         // not. On sub-voxel features |grad| < 1 but its direction holds.
+                        // It is read on the snows (snow union solid), as the collision test
+                        // and the repose relaxation read it, not on the snow-only grid: that
+                        // one is max(snow, -solid), whose samples up to 1 + sqrt(3) voxels
+                        // from a solid take the solid's face, and tilt a free face beside a
+                        // wall towards the wall's normal (a 70 deg face read 78 deg).
                         Vec3d n = snow.grad(cen);
                         if (n.length() < 1e-3) {  // flat extremum: fall back to the facet
                           n = facet.unitSafe();

@@ -1,4 +1,4 @@
-"""Six generated scenes (benchmarks/stress_scenes.py, series 2026) that once broke the
+"""Seven generated scenes (benchmarks/stress_scenes.py, series 2026) that once broke the
 free-snow slope bound, max slope <= 90° - θ_AOR + 5°, now keep it and every other invariant.
 
 All have few updates and big packages for their voxel, so one deposit or one relaxation
@@ -10,7 +10,10 @@ shapes most of their snow:
   faces; now every face steeper than the bound seeds it;
 - the relaxation cuts a face only as deep as its cone and leaves the cut itself steep above a
   solid's edge (scene 729: 67° after the deposits, 88° after the relaxation, against 71.9°).
-  It now checks its own cut, pass after pass, until it removes nothing.
+  It now checks its own cut, pass after pass, until it removes nothing;
+- the slope measure read the normal on the snow-only grid, max(snow, -solid), whose samples
+  within 1 + sqrt(3) voxels of a solid take the solid's face (scene 880: a 69.8° face of snow
+  between the ground and the bowl's block, 2.1 voxels from both, read 78.2° against 78.0°). It reads the snows now, as the relaxation does: 76.7°.
 
 Measured after the fix: 75.3° (30), 56.9° (126), 80.8° (702), 52.4° (714), 67.0° (729),
 52.7° (824), each under its bound; the 5° tolerance is the scatter of the central-difference
@@ -27,7 +30,7 @@ from benchmarks.stress_scenes import run_scene, scene_spec, tiny_cfd_fields
 
 SEED = 2026
 FIELDS = (3.0, 8.0)  # the benchmark's two CFD winds: the series' scenes depend on the count
-CALM_OR_UNIFORM = (30, 126, 702, 714, 729)
+CALM_OR_UNIFORM = (30, 126, 702, 714, 729, 880)
 CFD = (824,)  # a bowl at -31.5 °C in the CFD wind (89.0° against 58.4° before)
 
 

@@ -54,7 +54,25 @@ def test_max_slope_reads_an_exact_cone(flank_deg):
     scene.apply_deposit(
         "ground", (0.003, 0.001, 0), (0, 0, 1), r * np.tan(np.radians(flank_deg)), r
     )
-    assert scene.max_slope_deg() == pytest.approx(flank_deg, abs=2.0)  # measured +1.8, +0.4
+    # Measured -0.2, -0.1 (+1.8, +0.4 when the normal was read on the snow-only grid, which
+    # takes the ground's face within 1 + sqrt(3) voxels of it); 0.5: the central difference's
+    # scatter on a resolved cone.
+    assert scene.max_slope_deg() == pytest.approx(flank_deg, abs=0.5)
+
+
+@pytest.mark.parametrize("flank_deg", [45.0, 60.0, 70.0])
+def test_max_slope_beside_a_wall_reads_the_snow(flank_deg):
+    # A cone banked against a wall (its axis on the wall's face): the free flank 2 to 3.7
+    # voxels from the wall is read on the snow, not tilted towards the wall's face (the
+    # snow-only grid read +1.7, +0.9, +0.6 deg; a generated scene's 70 deg face read 78 deg).
+    scene = sc.Scene(voxel_size=0.01, half_width=3)
+    scene.add_object("ground", *box((-0.5, -0.5, -0.2), (0.5, 0.5, 0)), 0.0)
+    scene.add_object("wall", *box((0.0, -0.5, -0.1), (0.3, 0.5, 0.3)), 0.0)
+    r = 0.08
+    scene.apply_deposit(
+        "ground", (0.003, 0.001, 0), (0, 0, 1), r * np.tan(np.radians(flank_deg)), r
+    )
+    assert scene.max_slope_deg() == pytest.approx(flank_deg, abs=0.5)  # measured -0.1..0
 
 
 def test_mesh_surface_resampled():
