@@ -13,11 +13,16 @@ shapes most of their snow:
   It now checks its own cut, pass after pass, until it removes nothing;
 - the slope measure read the normal on the snow-only grid, max(snow, -solid), whose samples
   within 1 + sqrt(3) voxels of a solid take the solid's face (scene 880: a 69.8° face of snow
-  between the ground and the bowl's block, 2.1 voxels from both, read 78.2° against 78.0°). It reads the snows now, as the relaxation does: 76.7°.
+  between the ground and the bowl's block, 2.1 voxels from both, read 78.2° against 78.0°).
+  It reads the snows now, as the collision test and the relaxation do.
 
-Measured after the fix: 75.3° (30), 56.9° (126), 80.8° (702), 52.4° (714), 67.0° (729),
-52.7° (824), each under its bound; the 5° tolerance is the scatter of the central-difference
-normal on a resolved repose face (an exact cone reads up to +1.8°) with margin.
+Measured with the fixes (the slope read on the snows): 75.2° (30), 53.5° (126), 80.8° (702),
+51.6° (714), 66.6° (729), 51.0° (824), 76.7° (880), each under its bound; the 5° tolerance is
+the scatter of the central-difference normal on a resolved repose face with margin (exact
+cones read within 0.2°, tests/unit/test_core_scene.py).
+
+The series draws the deposition too (flux on odd indices): these run per package, as they
+did when they broke the bound.
 """
 
 from __future__ import annotations
@@ -40,7 +45,6 @@ def fields(tmp_path_factory):
 
 
 def check(index: int, fields: list) -> None:
-    # They broke the bound per package, before the series also drew the deposition.
     spec = dataclasses.replace(scene_spec(SEED, index, len(FIELDS)), deposition="package")
     result = run_scene(spec, fields)
     assert result["failures"] == [], spec.label()
