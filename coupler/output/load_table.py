@@ -1,11 +1,13 @@
 """The loads table per roof (``snow/stage_NNNN/loads.csv``) and the snow across each step.
 
 One row per object (its area, mean and max load and μ, the drift on the lower roof of a
-step), the undisturbed ground and the code's ground load.
+step), the undisturbed ground and the code's ground load, all from the depth raster's
+columns split by object (:mod:`coupler.output.columns`).
 
 Usage::
 
-    rows = loads_table(surface, model, raster)    # surface with add_loads' point data
+    raster.point_data[OBJECT_DEPTH] = object_depths(scene, raster, model)
+    rows = loads_table(raster, model)
     write_loads_csv(folder / LOADS_FILE, rows)
 """
 
@@ -21,7 +23,8 @@ import numpy as np
 import pyvista as pv
 
 from coupler.case.layout import atomic_path
-from coupler.output.loads import LoadModel, point_areas
+from coupler.output.columns import OBJECT_DEPTH
+from coupler.output.loads import LoadModel
 from coupler.output.roofs import Step, roofs_of
 
 LOADS_FILE = "loads.csv"
@@ -50,26 +53,27 @@ class Profile:
     peak_load: float  # [kPa]
 
 
-def step_profile(surface: pv.PolyData, model: LoadModel, step: Step) -> Profile:
+def step_profile(raster: pv.ImageData, model: LoadModel, step: Step) -> Profile:
     """Mean snow per strip parallel to the step (its snow volume over its roof area) over the
-    middle half of its edge, on the upper roof (s < 0) and the lower one (s > 0); the drift
-    is measured on the lower roof against the median of its strips at 0.5–0.9 of its length."""
-    points = np.asarray(surface.points, dtype=np.float64)
-    depth = np.asarray(surface.point_data["loadDepth"], dtype=float)
-    load = np.asarray(surface.point_data["load"], dtype=float)
-    owner = np.asarray(surface.point_data["object"])
-    s, t = step.coordinates(points[:, :2])
+    middle half of its edge, on the upper roof (s < 0) and the lower one (s > 0), from the
+    depth raster's columns of each roof's object (``objectDepth``); the drift is measured on
+    the lower roof against the median of its strips at 0.5–0.9 of its length."""
+    nx, ny = int(raster.dimensions[0]), int(raster.dimensions[1])
+    ox, oy, _ = raster.origin
+    spacing = float(raster.spacing[0])
+    xy = np.column_stack(
+        [np.tile(ox + spacing * np.arange(nx), ny), np.repeat(oy + spacing * np.arange(ny), nx)]
+    )
+    columns = object_columns(raster, model)
+    s, t = step.coordinates(xy)
     t0, t1 = step.edge
-    base_z = points[:, 2] - depth
     middle = (t > t0 + 0.25 * (t1 - t0)) & (t < t1 - 0.25 * (t1 - t0))
-    on_upper = (owner == model.index(step.upper.object)) & (
-        np.abs(base_z - step.upper.height) < 0.25
+    depth = np.where(
+        s < 0,
+        columns[:, model.index(step.upper.object)],
+        columns[:, model.index(step.lower.object)],
     )
-    on_lower = (owner == model.index(step.lower.object)) & (
-        np.abs(base_z - step.lower.height) < 0.25
-    )
-    keep = middle & ((on_upper & (s < 0)) | (on_lower & (s > 0)))
-    keep &= (s > -step.upper_length) & (s < step.lower_length)
+    keep = middle & (s > -step.upper_length) & (s < step.lower_length)
     # Strips about (l_u + l_l)/60 wide that tile each roof exactly, s = 0 an edge of both.
     target = max((step.upper_length + step.lower_length) / 60.0, 0.1)
     nu = max(round(step.upper_length / target), 1)
@@ -81,15 +85,10 @@ def step_profile(surface: pv.PolyData, model: LoadModel, step: Step) -> Profile:
         ]
     )
     which = np.digitize(s[keep], edges) - 1
-    area = point_areas(surface)[keep]
-    centres, d_med, l_med = [], [], []
-    for k in range(len(edges) - 1):
-        inside = which == k
-        strip = (edges[k + 1] - edges[k]) * 0.5 * (t1 - t0)  # roof area; bare parts count 0
-        centres.append(0.5 * (edges[k] + edges[k + 1]))
-        d_med.append(float(np.sum(area[inside] * depth[keep][inside]) / strip))
-        l_med.append(float(np.sum(area[inside] * load[keep][inside]) / strip))
-    sc, dc, lc = np.array(centres), np.array(d_med), np.array(l_med)
+    volume = np.bincount(which, depth[keep] * spacing**2, minlength=len(edges))[: len(edges) - 1]
+    strip = np.diff(edges) * 0.5 * (t1 - t0)  # roof area; bare parts count 0
+    sc, dc = 0.5 * (edges[:-1] + edges[1:]), volume / strip
+    lc = model.density * model.gravity * dc / 1000.0
     lower = sc > 0
     far = lower & (sc >= 0.5 * step.lower_length) & (sc <= 0.9 * step.lower_length)
     if not lower.any():
@@ -102,6 +101,20 @@ def step_profile(surface: pv.PolyData, model: LoadModel, step: Step) -> Profile:
     beyond = np.flatnonzero(lower & (sc > sc[peak]) & (dc <= base + 0.1 * height))
     length = float(sc[beyond[0]]) if beyond.size else step.lower_length
     return Profile(sc, dc, lc, height, length, base, float(np.max(lc[lower])))
+
+
+def object_columns(raster: pv.ImageData, model: LoadModel) -> np.ndarray:
+    """The raster's snow per object, (n_points, n_objects) [m] (:mod:`coupler.output.columns`)."""
+    if OBJECT_DEPTH not in raster.point_data:
+        raise KeyError(
+            f"the depth raster has no point data {OBJECT_DEPTH!r} (written by an older version)"
+        )
+    columns = np.asarray(raster.point_data[OBJECT_DEPTH], dtype=float).reshape(raster.n_points, -1)
+    if columns.shape[1] != len(model.names):
+        raise ValueError(
+            f"{OBJECT_DEPTH} has {columns.shape[1]} objects, the case {len(model.names)}"
+        )
+    return columns
 
 
 def undisturbed_ground(raster: pv.ImageData, model: LoadModel) -> tuple[float, float]:
@@ -147,26 +160,25 @@ def object_areas(model: LoadModel) -> list[float]:
     return areas
 
 
-def loads_table(
-    surface: pv.PolyData, model: LoadModel, raster: pv.ImageData
-) -> list[dict[str, float | str]]:
-    """One row per object: its area (:func:`object_areas`), the mean load over it (bare
-    parts count as 0) and the peak; the simulated drift on the lower roof of a step; the
-    undisturbed ground (from ``raster``, the stage's depth raster) and the code's p_g."""
-    area = point_areas(surface)
-    owner = np.asarray(surface.point_data["object"]) if surface.n_points else np.zeros(0)
-    load = np.asarray(surface.point_data["load"], dtype=float) if surface.n_points else area
+def loads_table(raster: pv.ImageData, model: LoadModel) -> list[dict[str, float | str]]:
+    """One row per object: its area (:func:`object_areas`), the mean load over it (its snow's
+    weight on the raster's columns over that area, bare parts counting as 0) and the largest
+    column load; the simulated drift on the lower roof of a step; the undisturbed ground and
+    the code's p_g. ``raster`` is the stage's depth raster with ``objectDepth``."""
+    columns = object_columns(raster, model)
+    cell = float(raster.spacing[0] * raster.spacing[1])
+    to_load = model.density * model.gravity / 1000.0
     drifts: dict[str, tuple[float, float]] = {}
     for step in model.steps:
-        profile = step_profile(surface, model, step) if surface.n_points else None
+        profile = step_profile(raster, model, step)
         old = drifts.get(step.lower.object, (-math.inf, math.nan))
-        if profile is not None and profile.drift_height > old[0]:
+        if profile.drift_height > old[0]:
             drifts[step.lower.object] = (profile.drift_height, profile.drift_length)
     rows: list[dict[str, float | str]] = []
     for k, (name, a) in enumerate(zip(model.names, object_areas(model), strict=True)):
-        on = owner == k
-        mean = float(np.sum(area[on] * load[on]) / a) if a > 0 else math.nan
-        peak = float(load[on].max()) if on.any() else 0.0
+        weight = to_load * float(columns[:, k].sum()) * cell  # [kN]
+        mean = weight / a if a > 0 else math.nan
+        peak = to_load * float(columns[:, k].max(initial=0.0))
         height, length = drifts.get(name, (math.nan, math.nan))
         rows.append(_row(name, a, mean, peak, model.reference_load, height, length))
     mean, a = undisturbed_ground(raster, model)

@@ -2,8 +2,9 @@
 
 Writes ``CASE/report/``: ``report.md`` (a table per step), ``report.csv`` (the same rows) and
 ``step_N.png`` (a cross-section of the snow and the load along it). The simulation is the last
-complete stage's ``surface.vtp`` with its load point data (:mod:`coupler.output.loads`) and
-the steps' profiles (:mod:`coupler.output.load_table`).
+complete stage's ``depth.vti``, its columns split by object (``objectDepth``,
+:mod:`coupler.output.columns`), and the steps' profiles over them
+(:mod:`coupler.output.load_table`).
 
 Usage::
 
@@ -25,6 +26,7 @@ from coupler.case.layout import REPORT_DIR, SNOW_DIR, atomic_path, stage_dir
 from coupler.config import load_properties
 from coupler.errors import RunError
 from coupler.output.codes import AsceStep, EnStep, asce7_16_step, en1991_step
+from coupler.output.columns import OBJECT_DEPTH
 from coupler.output.files import read_stats
 from coupler.output.load_table import Profile, csv_text, step_profile, undisturbed_ground
 from coupler.output.loads import LoadModel, load_model
@@ -78,7 +80,7 @@ def _ratio(a: float, b: float) -> float:
     return a / b if b > 0 else math.nan
 
 
-def step_reports(surface: pv.PolyData, model: LoadModel) -> list[StepReport]:
+def step_reports(raster: pv.ImageData, model: LoadModel) -> list[StepReport]:
     out = []
     ce, ct, i_s = model.factors
     for k, step in enumerate(model.steps, start=1):
@@ -88,7 +90,7 @@ def step_reports(surface: pv.PolyData, model: LoadModel) -> list[StepReport]:
         en = en1991_step(
             step.upper_length, step.lower_length, step.height, model.ground_load, ce, ct
         )
-        out.append(StepReport(k, step, step_profile(surface, model, step), asce, en))
+        out.append(StepReport(k, step, step_profile(raster, model, step), asce, en))
     return out
 
 
@@ -176,17 +178,17 @@ def report_case(case_dir: Path, gap: float = STEP_GAP) -> list[Path]:
     if not stats or not stats["stages"]:
         raise FileNotFoundError(f"{case_dir / SNOW_DIR}: no complete stage; run the case first")
     stage = stats["stages"][-1]["stage"]
-    path = stage_dir(case_dir, stage) / "surface.vtp"
-    surface = pv.read(path)
-    if surface.n_points and "load" not in surface.point_data:
+    path = stage_dir(case_dir, stage) / "depth.vti"
+    raster = pv.read(path)
+    if OBJECT_DEPTH not in raster.point_data:
         raise RunError(
-            f"{path}: no point data 'load' (written by an older version); "
+            f"{path}: no point data {OBJECT_DEPTH!r} (written by an older version); "
             f"rerun with `snowdrift clean {case_dir}` and `snowdrift run {case_dir}`"
         )
     props = load_properties(case_dir)
     model = load_model(case_dir, props, gap)
-    reports = step_reports(surface, model) if surface.n_points else []
-    ground = undisturbed_ground(pv.read(stage_dir(case_dir, stage) / "depth.vti"), model)
+    reports = step_reports(raster, model)
+    ground = undisturbed_ground(raster, model)
     out_dir = case_dir / REPORT_DIR
     out_dir.mkdir(exist_ok=True)
     written = []

@@ -3,7 +3,9 @@
 =================  ==================================================================
 ``snow.vdb``       the snow level sets (OpenVDB), what a resumed run reloads
 ``depth.vti``      snow depth on a horizontal raster (point data ``depth`` [m]; with the
-                   flux deposition also ``depthError`` [m], its Monte-Carlo standard error)
+                   flux deposition also ``depthError`` [m], its Monte-Carlo standard error;
+                   with a load model ``objectDepth`` [m], the depth split by the object the
+                   snow rests on, one component per object)
 ``surface.vtp``    the snow surface with point data ``depth``; ``surface.ply`` the same
 ``wind.vti``       the sampled wind the core used (windy stages only)
 ``packages.vtp``   with ``--trace``: where packages settled
@@ -29,6 +31,7 @@ import pyvista as pv
 
 import snow_core
 from coupler.case.layout import atomic_path
+from coupler.output.columns import OBJECT_DEPTH, object_depths
 from coupler.output.files import column_depth_at, depth_image, surface_mesh, write_mesh
 from coupler.output.load_table import LOADS_FILE, loads_table, write_loads_csv
 from coupler.output.loads import LoadModel, add_loads
@@ -86,6 +89,8 @@ def write_stage(
         tmp.mkdir()
         scene.save(str(tmp / "snow.vdb"))
         verify_vdb(scene, tmp / "snow.vdb")
+        if loads is not None:
+            raster.point_data[OBJECT_DEPTH] = object_depths(scene, raster, loads)
         write_mesh(raster, tmp / "depth.vti")
         points, triangles = scene.mesh_snow()
         surface = surface_mesh(points, triangles)
@@ -95,7 +100,7 @@ def write_stage(
             )
         if loads is not None:
             add_loads(surface, scene, loads)
-            write_loads_csv(tmp / LOADS_FILE, loads_table(surface, loads, raster))
+            write_loads_csv(tmp / LOADS_FILE, loads_table(raster, loads))
         write_mesh(surface, tmp / "surface.vtp")
         write_mesh(surface, tmp / "surface.ply")
         if sampled is not None:
