@@ -16,7 +16,9 @@ unsplit stage is what it was without splitting), and may re-solve the wind
 (:mod:`coupler.loop.reuse`). The pieces live in memory: the stage's folder ``stage_NNNN`` and
 its ``stats.json`` entry are written once, after the last piece, with the pieces listed in
 the record (:class:`coupler.loop.record.PieceRecord`). A run interrupted between pieces
-resumes from the stage's start, which replays the same pieces.
+resumes from the stage's start, which replays the same pieces. A piece that re-solves the
+wind snows in that wind and leaves it as the stage's; the next stage compares its surface with
+the one that solve meshed (:func:`coupler.loop.wind.solved_surface`), after a resume too.
 
 Usage::
 

@@ -17,11 +17,13 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+import pyvista as pv
 
 import snow_core
 from coupler.case import layout
 from coupler.config import SnowProperties, Wind
-from coupler.loop.core import Box, build_scene, objects_box, raised_objects
+from coupler.errors import RunError
+from coupler.loop.core import Box, objects_box, raised_objects
 from coupler.loop.record import StageRecord
 from coupler.loop.reuse import Decision, decide
 from coupler.output.files import surface_mesh, write_mesh
@@ -35,6 +37,22 @@ class Timer(Protocol):
     seconds: dict[str, float]
 
     def phase(self, name: str) -> object: ...
+
+
+def solved_surface(case_dir: Path, stage: int) -> np.ndarray:
+    """The points of the snow surface the last wind solve of ``stage`` meshed: the copy its
+    working case keeps (``wind/stage_NNNN/constant/triSurface``). A later piece of a split
+    stage solves on the snow its earlier pieces left, which no stage folder holds, so a resumed
+    run compares the next surface with this file, as the uninterrupted run compared it with the
+    surface in memory."""
+    path = layout.wind_work_dir(case_dir, stage) / "constant" / "triSurface" / layout.SURFACE_NAME
+    if not path.is_file():
+        raise RunError(
+            f"{path}: missing, the snow surface stage {stage}'s wind was solved on, which a "
+            f"resumed run needs to decide whether to solve again. Restore it, or start over "
+            f"with `snowdrift clean {case_dir}`"
+        )
+    return np.asarray(pv.read(path).points)
 
 
 class StageWind:
@@ -73,11 +91,7 @@ class StageWind:
         self.last_wind_stage = last.windStage
         self.last_cells = last.cells
         self.last_solve_wind = self.props.wind_for_stage(last.windStage)
-        # The surface the CFD saw at that stage: the snow after the stage before (or the solids).
-        scene = build_scene(self.case_dir, self.props)
-        if last.windStage > 0:
-            scene.load(str(layout.stage_dir(self.case_dir, last.windStage - 1) / "snow.vdb"))
-        self.last_solve_points, _ = scene.mesh_surface(self.cfd_voxel())
+        self.last_solve_points = solved_surface(self.case_dir, last.windStage)
 
     def cfd_voxel(self) -> float:
         """Voxel size of the surface snappyHexMesh meshes: at CFD scale, not at level-set
@@ -133,7 +147,8 @@ class StageWind:
             origin, spacing, shape = self.sample_grid()
             self.last_wind = self.case.sample(stage, origin, spacing, shape)
         self.last_wind_stage = stage
-        self.last_solve_points = points
+        # As read back from the file, so that a resumed run compares with the same points.
+        self.last_solve_points = solved_surface(self.case_dir, stage)
         self.last_solve_wind = wind
         self.last_cells = solve.cells
         return self.last_wind, decision
