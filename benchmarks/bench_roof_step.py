@@ -26,16 +26,30 @@ of the building:
   μ_s = 0 (flat upper roof); μ_2 = μ_s + μ_w at the step, μ_1 = 0.8 beyond l_s = 2h
   (5 ≤ l_s ≤ 15 m). As depths in the bed density: peak = μ_2·h_s, surcharge = (μ_2 − μ_1)·h_s.
 
-Writes benchmarks/results/roof_step.json and roof_step.png. Usage (from the checkout root)::
+Several seeds (``--seeds 1 2 3 4 5``) give each l_u's seed spread: the mean, standard
+deviation and coefficient of variation of the surcharge and of both codes' ratios.
 
-    python -m benchmarks.bench_roof_step [--lengths 10 20 30] [--work DIR] [--analyse-only]
+``--shared-wind`` solves each l_u's wind once, on the bare roofs, and uses it for every stage
+of every seed: ``wind.remeshTolerance`` is raised so that no stage re-solves, and a seed's
+stage-0 solve is copied from the first seed's case when it would be the same computation (the
+same inputs but the seed, the same snow-surface file; one-rank OpenFOAM is deterministic).
+This removes the drift's feedback through the wind solved on the snow, by design.
+
+Writes benchmarks/results/roof_step[...].json and .png. Usage (from the checkout root)::
+
+    python -m benchmarks.bench_roof_step [--lengths 10 20 30] [--speed 9] [--seeds 1 2 3]
+        [--package-deposition flux] [--shared-wind] [--work DIR] [--analyse-only]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
+import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -43,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import RESULTS
+from benchmarks.harness import RESULTS, ROOT
 from benchmarks.harness.cases import make_case
 from benchmarks.harness.record import read_depth
 from benchmarks.harness.runner import run_in_child
@@ -82,11 +96,86 @@ def source(upper_length: float) -> dict[str, Any]:
     }
 
 
-def run(case: Path) -> float:
-    """Wall seconds of one run in a fresh process, its start-up included."""
+FROZEN_WIND = 1e6  # wind.remeshTolerance [surface cells] that no snow surface reaches
+
+
+def run(case: Path, donor: Path | None = None) -> float:
+    """Wall seconds of one run in a fresh process, its start-up included; with ``donor``
+    the winds that would be the donor's solves are copied from it (:func:`shared_solve`)."""
     start = time.perf_counter()
-    run_in_child(case)
+    if donor is None:
+        run_in_child(case)
+    else:
+        cmd = [sys.executable, "-m", "benchmarks.bench_roof_step", "--child", str(case)]
+        proc = subprocess.run(
+            [*cmd, "--donor", str(donor)], cwd=ROOT, capture_output=True, text=True
+        )
+        if proc.returncode != 0:
+            raise RuntimeError(f"{case}: run failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
     return time.perf_counter() - start
+
+
+OVERRIDES_FILE = "bench_overrides.json"  # in a case: the settings the benchmark made it with
+
+
+def complete(case: Path, overrides: dict[str, Any]) -> bool:
+    """True when ``case`` was made with ``overrides`` and ran every stage (kept from before)."""
+    made, stats = case / OVERRIDES_FILE, case / "snow" / "stats.json"
+    if not made.is_file() or not stats.is_file():
+        return False
+    if json.loads(made.read_text()) != json.loads(json.dumps(overrides)):
+        return False
+    from coupler.config import load_properties
+
+    done = len(json.loads(stats.read_text())["stages"])
+    return done == load_properties(case).snowfall.stages
+
+
+def same_but_seed(case: Path, donor: Path) -> bool:
+    """True when two cases' snowProperties differ at most in the seed."""
+    from coupler.config import load_properties
+
+    a, b = load_properties(case), load_properties(donor)
+    return dataclasses.replace(a, seed=b.seed) == b
+
+
+def shared_solve(donor: Path) -> None:
+    """Make :meth:`WindCase.solve` copy the donor case's solve of the same stage when it is
+    the same computation: inputs equal but the seed, and the snow surface it meshes equal to
+    the byte. Any other solve runs OpenFOAM as usual."""
+    from coupler.case import layout
+    from coupler.wind.case import SolveInfo, WindCase
+
+    real = WindCase.solve
+
+    def solve(self: WindCase, surface_stl: Path, stage: int, warm_start: bool = True) -> Any:
+        time_dir = donor / layout.time_name(stage)
+        work = layout.wind_work_dir(donor, stage)
+        seen = work / "constant" / "triSurface" / layout.SURFACE_NAME
+        same = (
+            time_dir.is_dir()
+            and seen.is_file()
+            and seen.read_bytes() == Path(surface_stl).read_bytes()
+            and same_but_seed(self.case_dir, donor)
+        )
+        if not same:
+            return real(self, surface_stl, stage, warm_start)
+        with layout.atomic_path(self.case_dir / layout.time_name(stage)) as tmp:
+            shutil.copytree(time_dir, tmp, copy_function=layout.link_or_copy)
+        shutil.copytree(work, layout.wind_work_dir(self.case_dir, stage), dirs_exist_ok=True)
+        (self.case_dir / layout.FOAM_MARKER).touch()
+        record = json.loads((donor / "snow" / "stats.json").read_text())["stages"][stage]
+        print(f"stage {stage}: wind copied from {donor}", flush=True)
+        return SolveInfo(stage, layout.time_name(stage), record["cells"], 0, True, 0.0, 0.0)
+
+    WindCase.solve = solve  # type: ignore[method-assign]
+
+
+def child_main(case: Path, donor: Path) -> None:
+    from coupler.loop.stages import run_case
+
+    shared_solve(donor)
+    run_case(case, show_progress=False)
 
 
 def asce_hd(upper_length: float, p_g_pa: float) -> float:
@@ -125,6 +214,16 @@ def profile(case: Path, upper_length: float) -> dict[str, Any]:
     near = distance <= 2 * STEP_H
     k = int(np.argmax(np.where(near, bins, -np.inf)))
     upper = (x >= 1.0) & (x <= upper_length - 1.0)
+    # The drift's volume per metre of step: the lower roof's snow above h_b.
+    on_lower = (x >= upper_length) & (x <= upper_length + LOWER_LENGTH)
+    excess = float(np.sum(np.maximum(column[on_lower] - h_b, 0.0)) * spacing)
+    loads = {}
+    table = case / "snow" / f"stage_{last:04d}" / "loads.csv"
+    if table.is_file():
+        from coupler.output.load_table import read_loads_csv
+
+        low = {r["object"]: r for r in read_loads_csv(table)}.get("low", {})
+        loads = {k: float(v) for k, v in low.items() if k != "object" and v != ""}
     return {
         "groundDepth": h_g,
         "upperRoofDepth": float(column[upper].mean()),
@@ -132,6 +231,8 @@ def profile(case: Path, upper_length: float) -> dict[str, Any]:
         "peak": float(bins[k]),
         "peakAt": float(distance[k]),
         "surcharge": float(bins[k] - h_b),
+        "driftVolumePerMetre": excess,
+        "lowerRoofLoads": loads,
         "profile": {"distance": distance.tolist(), "depth": bins.tolist()},
         "seconds": {
             k: round(sum(st["seconds"][k] for st in stats["stages"]), 1)
@@ -184,14 +285,24 @@ def plot(results: dict[str, Any], out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = results["runs"]
-    fig, axes = plt.subplots(1, len(rows), figsize=(5 * len(rows), 4), sharey=True)
+    lengths = sorted({r["upperLength"] for r in results["runs"]})
+    fig, axes = plt.subplots(1, len(lengths), figsize=(5 * len(lengths), 4), sharey=True)
     axes = np.atleast_1d(axes)
-    for ax, r in zip(axes, rows, strict=True):
-        m, c = r["measured"], r["codes"]
-        d = np.asarray(m["profile"]["distance"])
-        ax.plot(d, m["profile"]["depth"], "k.-", label="Snowdrift (|y| < 4 m mean)")
-        hb = m["balanced"]
+    for ax, lu in zip(axes, lengths, strict=True):
+        rows = [r for r in results["runs"] if r["upperLength"] == lu]
+        for k, r in enumerate(rows):
+            m = r["measured"]
+            d = np.asarray(m["profile"]["distance"])
+            label = f"Snowdrift, seed {r['seed']} (|y| < 4 m mean)"
+            ax.plot(
+                d,
+                m["profile"]["depth"],
+                ".-",
+                color=f"{0.1 + 0.6 * k / len(rows):.2f}",
+                label=label,
+            )
+        m, c = rows[0]["measured"], rows[0]["codes"]
+        hb = float(np.mean([r["measured"]["balanced"] for r in rows]))
         hd, w = c["asce"]["hd"], c["asce"]["width"]
         ax.plot([0, w, LOWER_LENGTH], [hb + hd, hb, hb], "C0--", label="ASCE 7-16 (on h_b)")
         en = c["en"]
@@ -204,14 +315,44 @@ def plot(results: dict[str, Any], out: Path) -> None:
             label="EN 1991-1-3 (μ·h_s)",
         )
         ax.axhline(hg, color="0.6", lw=0.8, label="snowfall h_s")
-        ax.set_title(f"l_u = {r['upperLength']:g} m")
+        ax.set_title(f"l_u = {lu:g} m")
         ax.set_xlabel("distance from the step on the lower roof [m]")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("snow depth [m]")
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
+
+
+def spread(values: list[float]) -> dict[str, float]:
+    """Mean, sample standard deviation and coefficient of variation over the seeds."""
+    v = np.asarray(values, dtype=float)
+    std = float(v.std(ddof=1)) if len(v) > 1 else 0.0
+    mean = float(v.mean())
+    return {"mean": mean, "std": std, "cv": std / mean if mean else float("nan"), "n": len(v)}
+
+
+def summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per l_u: the seed spread of the surcharge and of both codes' ratios."""
+    out = []
+    for lu in sorted({r["upperLength"] for r in rows}):
+        runs = [r for r in rows if r["upperLength"] == lu]
+        out.append(
+            {
+                "upperLength": lu,
+                "seeds": [r["seed"] for r in runs],
+                "surcharge": spread([r["measured"]["surcharge"] for r in runs]),
+                "peak": spread([r["measured"]["peak"] for r in runs]),
+                "peakAt": spread([r["measured"]["peakAt"] for r in runs]),
+                "balanced": spread([r["measured"]["balanced"] for r in runs]),
+                "driftVolumePerMetre": spread([r["measured"]["driftVolumePerMetre"] for r in runs]),
+                "asceRatio": spread([r["codes"]["asce"]["ratio"] for r in runs]),
+                "enRatioPeak": spread([r["codes"]["en"]["ratioPeak"] for r in runs]),
+                "enRatioSurcharge": spread([r["codes"]["en"]["ratioSurcharge"] for r in runs]),
+            }
+        )
+    return out
 
 
 def main() -> None:
@@ -241,12 +382,39 @@ def main() -> None:
         help="snowfall.erosion.deposition (writes roof_step_<law>.json/png)",
     )
     parser.add_argument(
+        "--package-deposition",
+        choices=("package", "flux"),
+        default=None,
+        help="packages.deposition (writes *_<method>)",
+    )
+    parser.add_argument(
+        "--speed", type=float, default=None, help="wind.speed at 10 m (default 5; writes *_Nms)"
+    )
+    parser.add_argument(
         "--seed", type=int, default=None, help="seed (default: the scene's; writes *_seedN)"
+    )
+    parser.add_argument(
+        "--seeds", type=int, nargs="+", default=None, help="several seeds (writes *_seedsN)"
+    )
+    parser.add_argument(
+        "--shared-wind",
+        action="store_true",
+        help="one wind per l_u on the bare roofs for every stage and seed (writes *_sharedwind)",
     )
     parser.add_argument(
         "--stages", type=int, default=None, help="snowfall.stages (default 3; writes *_stagesN)"
     )
+    parser.add_argument(
+        "--keep-done",
+        action="store_true",
+        help="keep the cases in --work that finished every stage with these settings",
+    )
+    parser.add_argument("--child", type=Path, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--donor", type=Path, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.child is not None:
+        child_main(args.child, args.donor)
+        return
     if args.quick:
         print("bench_roof_step.py: skipped with --quick (about 45 min on 2 loaded cores)")
         return
@@ -258,9 +426,21 @@ def main() -> None:
     if args.deposition is not None:
         base["snowfall.erosion.deposition"] = args.deposition
         name += f"_{args.deposition}"
-    if args.seed is not None:
-        base["seed"] = args.seed
+    if args.package_deposition is not None:
+        base["packages.deposition"] = args.package_deposition
+        name += f"_{args.package_deposition}"
+    if args.speed is not None:
+        base["wind.speed"] = args.speed
+        name += f"_{args.speed:g}ms"
+    seeds: list[int | None] = [args.seed]
+    if args.seeds is not None:
+        seeds = list(args.seeds)
+        name += f"_seeds{len(seeds)}"
+    elif args.seed is not None:
         name += f"_seed{args.seed}"
+    if args.shared_wind:
+        base["wind.remeshTolerance"] = FROZEN_WIND
+        name += "_sharedwind"
     if args.stages is not None:
         base["snowfall.stages"] = args.stages
         name += f"_stages{args.stages}"
@@ -270,28 +450,39 @@ def main() -> None:
 
     rows = []
     for lu in args.lengths:
-        case = work / f"roof-step-lu{lu:g}"
-        wall = None
-        if not args.analyse_only:
-            make_case(
-                case,
-                "roof-step",
-                {**base, **source(lu)},
-                upper_length=lu,
-                lower_length=LOWER_LENGTH,
+        donor = None
+        for seed in seeds:
+            overrides = {**base, **source(lu)}
+            suffix = ""
+            if seed is not None:
+                overrides["seed"] = seed
+                suffix = f"-seed{seed}" if args.seeds is not None else ""
+            case = work / f"roof-step-lu{lu:g}{suffix}"
+            wall = None
+            if args.keep_done and complete(case, overrides):
+                print(f"l_u = {lu:g} m, seed {seed}: kept from {case}", flush=True)
+            elif not args.analyse_only:
+                make_case(case, "roof-step", overrides, upper_length=lu, lower_length=LOWER_LENGTH)
+                (case / OVERRIDES_FILE).write_text(json.dumps(overrides))
+                load = os.getloadavg()
+                wall = run(case, donor)
+                print(
+                    f"l_u = {lu:g} m, seed {seed}: {wall:.0f} s wall (load {load[0]:.1f})",
+                    flush=True,
+                )
+            if args.shared_wind and donor is None:
+                donor = case
+            props = load_properties(case)
+            measured = profile(case, lu)
+            rows.append(
+                {
+                    "upperLength": lu,
+                    "seed": props.seed,
+                    "wall": wall,
+                    "measured": measured,
+                    "codes": compare(lu, measured, props.snowfall.erosion.bed_density),
+                }
             )
-            wall = run(case)
-            print(f"l_u = {lu:g} m: {wall:.0f} s wall", flush=True)
-        bed = load_properties(case).snowfall.erosion.bed_density
-        measured = profile(case, lu)
-        rows.append(
-            {
-                "upperLength": lu,
-                "wall": wall,
-                "measured": measured,
-                "codes": compare(lu, measured, bed),
-            }
-        )
     results = {
         "scene": "roof-step",
         "overrides": base,
@@ -300,18 +491,28 @@ def main() -> None:
         "stepHeight": STEP_H,
         "machine": {"cpus": os.cpu_count(), "loadAverage": list(os.getloadavg())},
         "runs": rows,
+        "spread": summary(rows),
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{name}.json").write_text(json.dumps(results, indent=1))
     plot(results, RESULTS / f"{name}.png")
-    print("l_u [m]  h_g    h_b    peak   surcharge  ASCE h_d  ratio  EN μ2·h_s  ratio  sim μ2")
+    print(
+        "l_u [m]  seed  h_g    h_b    peak   surcharge  ASCE h_d  ratio  EN μ2·h_s  ratio  sim μ2"
+    )
     for r in rows:
         m, c = r["measured"], r["codes"]
         print(
-            f"{r['upperLength']:6.0f}  {m['groundDepth']:.3f}  {m['balanced']:.3f}  "
-            f"{m['peak']:.3f}  {m['surcharge']:9.3f}  {c['asce']['hd']:8.3f}  "
+            f"{r['upperLength']:6.0f}  {r['seed']:4d}  {m['groundDepth']:.3f}  "
+            f"{m['balanced']:.3f}  {m['peak']:.3f}  {m['surcharge']:9.3f}  {c['asce']['hd']:8.3f}  "
             f"{c['asce']['ratio']:5.2f}  {c['en']['peak']:9.3f}  {c['en']['ratioPeak']:5.2f}  "
             f"{c['en']['simMu2']:6.2f}"
+        )
+    for sp in results["spread"]:
+        sur, asce, en = sp["surcharge"], sp["asceRatio"], sp["enRatioPeak"]
+        print(
+            f"l_u {sp['upperLength']:g} m, {sur['n']} seeds: surcharge {sur['mean']:.3f} ± "
+            f"{sur['std']:.3f} m (CV {sur['cv']:.1%}); "
+            f"ASCE {asce['mean']:.2f} ± {asce['std']:.2f}; EN {en['mean']:.2f} ± {en['std']:.2f}"
         )
 
 
