@@ -45,6 +45,8 @@ class LoadModel:
     reference_load: float  # C_e C_t I_s p_g [kPa], μ = load / this
     factors: tuple[float, float, float]  # C_e, C_t, I_s
     source: tuple[np.ndarray, np.ndarray, np.ndarray] = field(repr=False)  # origin, u, v (xy)
+    # The object of each raster column's solid top, per raster (coupler.output.columns).
+    tops: dict[tuple, np.ndarray] = field(default_factory=dict, repr=False)
 
     def index(self, name: str) -> int:
         return self.names.index(name)
