@@ -64,6 +64,20 @@ bool PackageMover::escape(UnionField& field, Vec3d& x) const {
   return field.phi(x) > 0.0;
 }
 
+bool PackageMover::outOfBounds(Package& pk, int maxSteps, Event& ev) const {
+  // Past its step limit (it never settles: discarded and booked) or out of the domain.
+  if (++pk.steps > maxSteps) {
+    ev.kind = EventKind::kDiscard;
+    return true;
+  }
+  if (!inDomain(pk.f.x)) {
+    ev.kind = EventKind::kLeft;
+    ev.impact = pk.f.x;
+    return true;
+  }
+  return false;
+}
+
 bool PackageMover::trapped(Package& pk, Event& ev) const {
   // Held in a pocket or pit narrower than any stable shape it could leave there: it gets
   // nowhere, so it packs where it is (a free package moves metres in kTrapSteps steps).
@@ -99,16 +113,7 @@ void PackageMover::advance(Package& pk, UnionField& field, Event& ev) const {
 
 bool PackageMover::fly(Package& pk, UnionField& field, Event& ev) const {
   Flyer& f = pk.f;
-  if (++pk.steps > p_.maxFlightSteps) {
-    ev.kind = EventKind::kDiscard;
-    return true;
-  }
-  if (!inDomain(f.x)) {
-    ev.kind = EventKind::kLeft;
-    ev.impact = f.x;
-    return true;
-  }
-  if (trapped(pk, ev)) return true;
+  if (outOfBounds(pk, p_.maxFlightSteps, ev) || trapped(pk, ev)) return true;
   if (field.phi(f.x) < 0.0) {
     // The snow grew around a package in flight: lift it out against gravity, then snap.
     int n = 0;
@@ -152,15 +157,7 @@ bool PackageMover::fly(Package& pk, UnionField& field, Event& ev) const {
 bool PackageMover::slide(Package& pk, UnionField& field, Event& ev) const {
   // Sliding (eq. 3.11-3.16): stick, test, accelerate along the tangent plane.
   Flyer& f = pk.f;
-  if (++pk.steps > p_.maxSlideSteps) {
-    ev.kind = EventKind::kDiscard;
-    return true;
-  }
-  if (!inDomain(f.x)) {
-    ev.kind = EventKind::kLeft;
-    ev.impact = f.x;
-    return true;
-  }
+  if (outOfBounds(pk, p_.maxSlideSteps, ev)) return true;
   const bool stuck = field.phi(f.x) < beta_ && snap(field, f.x);
   const Vec3d g = field.grad(f.x);
   if (!stuck || g.length() < 0.2) {  // dropped away from the surface: fly again

@@ -57,6 +57,8 @@ class PackageMover {
   bool slide(Package& pk, UnionField& field, Event& ev) const;
   bool snap(UnionField& field, Vec3d& x) const;
   bool escape(UnionField& field, Vec3d& x) const;
+  /// Counts a step; true (with @a ev filled) past @a maxSteps or outside the domain.
+  bool outOfBounds(Package& pk, int maxSteps, Event& ev) const;
   bool trapped(Package& pk, Event& ev) const;
   void release(Package& pk, Event& ev) const {
     pk.mode = PackageMode::kFlying;
