@@ -5,15 +5,18 @@ level-set update at 128^3, 256^3 and 512^3 effective.
 Prints a summary and writes benchmarks/results/core_sphere.json (core_sphere_quick.json with
 --quick, so a quick run never replaces the full figures). Run:
     python3 -m benchmarks.bench_core_sphere [--quick]
-        [--temperature T] [--avalanche-depth D] [--no-scaling]
+        [--temperature T] [--avalanche-depth D] [--no-scaling] [--deposition flux]
 --temperature runs saturation at T only, --avalanche-depth sets StageParams.avalanche_depth
-(0 turns the angle-of-repose relaxation off), --no-scaling skips the update-cost part; any of
-them writes core_sphere_<options>.json instead.
+(0 turns the angle-of-repose relaxation off), --no-scaling skips the update-cost part,
+--deposition sets StageParams.deposition (package, the default, or flux: the same packages,
+their snow grown as one layer a sub-step); any of them writes core_sphere_<options>.json
+instead.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 
@@ -35,11 +38,13 @@ def scene_at(voxel: float, ground_half: float = 1.6) -> sc.Scene:
 
 
 AVALANCHE_DEPTH = sc.StageParams().avalanche_depth
+DEPOSITION = sc.StageParams().deposition
 
 
 def params(volume: float, stage: int, voxel: float, temperature: float, radius: float):
     p = sc.StageParams()
     p.avalanche_depth = AVALANCHE_DEPTH
+    p.deposition = DEPOSITION
     p.temperature = temperature
     p.volume = volume
     p.stage = stage
@@ -78,6 +83,7 @@ def saturation(temperature: float, voxel: float, radius: float, stage_depth: flo
                 "updates": st.updates,
                 "seconds": st.seconds,
                 "update_seconds": st.updateSeconds,
+                "growth_passes": st.growthPasses,
                 "max_slope_deg": st.maxSlopeDeg,
                 "cap_volume": caps[-1],
                 "update_ms_mean": 1e3
@@ -158,28 +164,34 @@ def update_scaling(radius: float, quick: bool):
     return rows
 
 
-def option(name: str) -> float | None:
+def option(name: str, kind: type = float):
     if name not in sys.argv:
         return None
-    return float(sys.argv[sys.argv.index(name) + 1])
+    return kind(sys.argv[sys.argv.index(name) + 1])
 
 
 def main() -> None:
-    global AVALANCHE_DEPTH
+    global AVALANCHE_DEPTH, DEPOSITION
     quick = "--quick" in sys.argv
     only, depth = option("--temperature"), option("--avalanche-depth")
+    deposition = option("--deposition", str)
     scaling = "--no-scaling" not in sys.argv
     tag = "".join(
         [f"_T{only:g}" if only is not None else "", f"_av{depth:g}" if depth is not None else ""]
+        + ([f"_{deposition}"] if deposition is not None else [])
         + ([] if scaling else ["_noscaling"])
     )
     if depth is not None:
         AVALANCHE_DEPTH = depth
+    if deposition is not None:
+        DEPOSITION = deposition
     voxel, radius = 2.0 / 128, 0.05
     print(f"snow_core {sc.openvdb_version()}: sphere r=1 m, voxel {voxel:.4f} m (128^3 effective)")
     result = {
         "openvdb": sc.openvdb_version(),
         "avalanche_depth": AVALANCHE_DEPTH,
+        "deposition": DEPOSITION,
+        "load_average": list(os.getloadavg()),
         "saturation": [],
         "update_scaling": [],
     }

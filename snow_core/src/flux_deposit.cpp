@@ -1,6 +1,7 @@
 #include "snow_core/flux_deposit.h"
 
 #include <openvdb/tools/LevelSetTracker.h>
+#include <openvdb/tools/Morphology.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -171,46 +172,75 @@ DoubleGrid::Ptr spreadObject(const Spreader& sp, const FloatGrid& own,
   return thick;
 }
 
-/// phi <- phi - h in @a passes passes, each re-distanced over what it wrote and bounded by
-/// the solid (snow is snow union solid); the band keeps its half width.
-void growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const FloatGrid*>& solids,
-                const std::vector<DoubleGrid::Ptr>& thick, double scale, int passes) {
+/// Below this thickness (voxels) a layer is written without re-distancing: phi - h stays a
+/// distance to within |grad h|^2 / 2, and h varies by less than itself over the kernel.
+constexpr double kThinLayer = 0.1;
+
+/// phi <- phi - scale h in passes: each writes at most @a maxPass [m] of what every voxel still
+/// has to grow (a voxel thinner than that is done in the first pass, and later passes touch
+/// only the thicker ones), re-distances what it wrote and its neighbours, and bounds the result
+/// by the solid (snow is snow union solid); the band keeps its half width. Returns the passes
+/// of the object that needed most.
+int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const FloatGrid*>& solids,
+               const std::vector<DoubleGrid::Ptr>& thick, double scale, double maxPass,
+               bool redistance) {
   const float fw = float(snow[0]->background());
-  for (int pass = 0; pass < passes; ++pass) {
-    for (size_t o = 0; o < snow.size(); ++o) {
-      if (!thick[o]) continue;
-      FloatGrid::Accessor a = snow[o]->getAccessor();
+  int passes = 0;
+  for (size_t o = 0; o < snow.size(); ++o) {
+    if (!thick[o]) continue;
+    std::vector<Coord> at;
+    std::vector<double> left;  // thickness still to grow [m], signed as scale
+    at.reserve(thick[o]->activeVoxelCount());
+    left.reserve(at.capacity());
+    for (auto it = thick[o]->cbeginValueOn(); it; ++it) {
+      if (*it * scale == 0.0) continue;
+      at.push_back(it.getCoord());
+      left.push_back(*it * scale);
+    }
+    FloatGrid::Accessor a = snow[o]->getAccessor();
+    FloatGrid::ConstAccessor sa = solids[o]->getConstAccessor();
+    auto bound = [&](const Coord& c) {
+      if (!a.isValueOn(c)) return;
+      const float v = std::min(a.getValue(c), sa.getValue(c));
+      if (v <= -fw)
+        a.setValueOff(c, -fw);
+      else if (v >= fw)
+        a.setValueOff(c, fw);
+      else
+        a.setValueOn(c, v);
+    };
+    int pass = 0;
+    for (bool more = !at.empty(); more; ++pass) {
+      more = false;
       openvdb::MaskGrid mask(false);
       openvdb::MaskGrid::Accessor m = mask.getAccessor();
-      for (auto it = thick[o]->cbeginValueOn(); it; ++it) {
-        const Coord c = it.getCoord();
-        const float nv = float(double(a.getValue(c)) - *it * scale / passes);
+      for (size_t i = 0; i < at.size(); ++i) {
+        if (left[i] == 0.0) continue;
+        const double step = std::clamp(left[i], -maxPass, maxPass);
+        left[i] -= step;  // exactly 0 once |left| <= maxPass
+        more = more || left[i] != 0.0;
+        const Coord& c = at[i];
+        const float nv = float(double(a.getValue(c)) - step);
         if (nv <= -fw)
           a.setValueOff(c, -fw);
         else if (nv < fw)
           a.setValueOn(c, nv);
-        for (int x = -1; x <= 1; ++x)
-          for (int y = -1; y <= 1; ++y)
-            for (int z = -1; z <= 1; ++z) m.setValueOn(c.offsetBy(x, y, z));
+        m.setValueOn(c);
       }
-      // Re-distance what the pass wrote; phi - h is already close to a distance there.
-      openvdb::tools::LevelSetTracker<FloatGrid> tracker(*snow[o]);
-      tracker.setNormCount(2);
-      tracker.normalize(&mask.tree());
-      FloatGrid::ConstAccessor sa = solids[o]->getConstAccessor();
-      for (auto it = mask.cbeginValueOn(); it; ++it) {
-        const Coord c = it.getCoord();
-        if (!a.isValueOn(c)) continue;
-        const float v = std::min(a.getValue(c), sa.getValue(c));
-        if (v <= -fw)
-          a.setValueOff(c, -fw);
-        else if (v >= fw)
-          a.setValueOff(c, fw);
-        else
-          a.setValueOn(c, v);
+      if (redistance) {
+        // Re-distance what the pass wrote and its 26 neighbours; phi - h is already close to
+        // a distance there.
+        openvdb::tools::dilateActiveValues(mask.tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                           openvdb::tools::IGNORE_TILES);
+        openvdb::tools::LevelSetTracker<FloatGrid> tracker(*snow[o]);
+        tracker.setNormCount(2);
+        tracker.normalize(&mask.tree());
       }
+      for (auto it = mask.cbeginValueOn(); it; ++it) bound(it.getCoord());
     }
+    passes = std::max(passes, pass);
   }
+  return passes;
 }
 
 }  // namespace
@@ -225,18 +255,18 @@ FluxLayer spreadFlux(const std::vector<FloatGrid*>& snow, const FluxAccumulator&
     const std::vector<FluxAccumulator::Source> src = acc.sources(o);
     if (!src.empty()) out.thickness[o] = spreadObject(sp, *snow[o], src, out);
   }
+  // The region: the voxels with a thickness and their 26 neighbours, in the tree's order.
+  openvdb::MaskGrid region(false);
   for (const DoubleGrid::Ptr& t : out.thickness) {
     if (!t) continue;
-    for (auto it = t->cbeginValueOn(); it; ++it) {
+    for (auto it = t->cbeginValueOn(); it; ++it)
       out.maxThickness = std::max(out.maxThickness, std::fabs(*it));
-      const Coord c = it.getCoord();
-      for (int a = -1; a <= 1; ++a)
-        for (int b = -1; b <= 1; ++b)
-          for (int d = -1; d <= 1; ++d) out.region.push_back(c.offsetBy(a, b, d));
-    }
+    region.tree().topologyUnion(t->tree());
   }
-  std::sort(out.region.begin(), out.region.end());
-  out.region.erase(std::unique(out.region.begin(), out.region.end()), out.region.end());
+  openvdb::tools::dilateActiveValues(region.tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                     openvdb::tools::IGNORE_TILES);
+  out.region.reserve(size_t(region.activeVoxelCount()));
+  for (auto it = region.cbeginValueOn(); it; ++it) out.region.push_back(it.getCoord());
   return out;
 }
 
@@ -256,8 +286,8 @@ FluxGrowth growLayer(const std::vector<FloatGrid*>& snow,
   const double before = unionVolume();
   // Bounded: the thickest voxel is finite (spreadFlux's area floor), so are the passes.
   const double thickest = std::fabs(scale) * layer.maxThickness;
-  out.passes = std::max(1, int(std::ceil(thickest / std::max(maxPass, 1e-3 * dx))));
-  growPasses(snow, solids, layer.thickness, scale, out.passes);
+  out.passes = growPasses(snow, solids, layer.thickness, scale, std::max(maxPass, 1e-3 * dx),
+                          thickest > kThinLayer * dx);
   out.gain = unionVolume() - before;
   return out;
 }

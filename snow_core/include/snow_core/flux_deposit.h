@@ -18,9 +18,13 @@
 /// holds the volume by construction. Band voxels off the interface get the thickness of the
 /// interface point below them, so phi - h is the offset surface.
 ///
-/// Growth: phi <- phi - h in passes of at most FluxSettings::maxPass each, every pass followed
-/// by a masked re-distancing (LevelSetTracker::normalize over the written voxels) and the
-/// bound phi_snow <= phi_solid (snow is snow union solid). The gain is measured on the union
+/// Growth: phi <- phi - h in passes, each writing at most FluxSettings::maxPass of what a voxel
+/// still has to grow (so the thin parts of a layer are done in the first pass and later passes
+/// touch only the thicker ones), every pass followed by a masked re-distancing
+/// (LevelSetTracker::normalize over the written voxels and their neighbours) and the bound
+/// phi_snow <= phi_solid (snow is snow union solid). A layer thinner than a tenth of a voxel
+/// everywhere (the volume corrections) is written without re-distancing: phi - h is then a
+/// distance to within |grad h|^2 / 2. The gain is measured on the union
 /// with the same one-voxel Heaviside as the per-package deposits (LocalLevelSetUpdater).
 
 #include <openvdb/openvdb.h>
@@ -81,7 +85,8 @@ struct FluxLayer {
   /// down): the caller packs them. Position and normal in world units.
   std::vector<Vec3d> strayAt, strayNormal;
   std::vector<double> strayVolume;
-  /// The voxels growth changes (those with a thickness and their neighbours), sorted, unique.
+  /// The voxels growth changes (those with a thickness and their neighbours), unique, in
+  /// the tree's order.
   std::vector<Coord> region;
 };
 
@@ -97,12 +102,12 @@ FluxLayer spreadFlux(const std::vector<FloatGrid*>& snow, const FluxAccumulator&
 /// What growLayer did.
 struct FluxGrowth {
   double gain = 0;  ///< measured gain of the union snow volume over the layer's region [m^3]
-  int passes = 0;   ///< ceil(scale * maxThickness / maxPass), at least 1
+  int passes = 0;   ///< ceil(scale * maxThickness / maxPass)
 };
 
 /// @brief Grow @a snow (modified in place) by @a scale times @a layer: phi <- phi - scale h in
-/// passes of at most @a maxPass [m] each, every pass re-distanced over what it wrote and
-/// bounded by the solids @a solids (one per snow grid). A negative @a scale takes snow back
+/// passes of at most @a maxPass [m] a voxel, every pass re-distanced over what it wrote (unless
+/// the whole layer is thinner than a tenth of a voxel) and bounded by the solids @a solids (one per snow grid). A negative @a scale takes snow back
 /// on the same pattern (the caller's volume corrections). The pattern is the one spreadFlux
 /// made before any growth: re-spreading after the surface moved would normalise by the area
 /// the sources' kernels still see of it.
