@@ -32,7 +32,7 @@ FluxDeposition::FluxDeposition(Scene& scene, const StageParams& p, double thetaA
     solids_.push_back(&scene.solid(i));
   }
   settings_.kernelRadius = p.kernelRadius * scene.voxelSize();
-  settings_.maxPass = 0.5 * scene.voxelSize();
+  settings_.maxPass = 1.0 * scene.voxelSize();
   settings_.up = -down;
   settings_.minUp = std::sin(thetaAorRad);
   settles_.batches = p.batches;
