@@ -107,10 +107,10 @@ struct FluxGrowth {
 
 /// @brief Grow @a snow (modified in place) by @a scale times @a layer: phi <- phi - scale h in
 /// passes of at most @a maxPass [m] a voxel, every pass re-distanced over what it wrote (unless
-/// the whole layer is thinner than a tenth of a voxel) and bounded by the solids @a solids (one per snow grid). A negative @a scale takes snow back
-/// on the same pattern (the caller's volume corrections). The pattern is the one spreadFlux
-/// made before any growth: re-spreading after the surface moved would normalise by the area
-/// the sources' kernels still see of it.
+/// the whole layer is thinner than a tenth of a voxel) and bounded by the solids @a solids (one
+/// per snow grid). A negative @a scale takes snow back on the same pattern (the caller's volume
+/// corrections). The pattern is the one spreadFlux made before any growth: re-spreading after
+/// the surface moved would normalise by the area the sources' kernels still see of it.
 FluxGrowth growLayer(const std::vector<FloatGrid*>& snow,
                      const std::vector<const FloatGrid*>& solids, const FluxLayer& layer,
                      double maxPass, double scale = 1.0);
