@@ -3,6 +3,7 @@
 Usage::
 
     scene = build_scene(case_dir, props)                   # solid and snow level sets
+    domain = run_domain(props, scene_box)                  # where packages are traced
     params = stage_params(props, stage, domain)            # snow_core.StageParams
     wind = core_wind(props.wind_for_stage(stage), sampled) # snow_core.Wind
 """
@@ -47,6 +48,14 @@ def source_box(props: SnowProperties) -> Box:
         [s.u, s.v]
     )
     return Box(corners.min(axis=0), corners.max(axis=0))
+
+
+def run_domain(props: SnowProperties, scene: Box) -> Box:
+    """Where the core traces packages: the scene and the spawn rectangle, 5 m above both.
+    Upstream of the scene packages may still drift in; below its bottom nothing is left to
+    land on."""
+    reach = scene.union(source_box(props))
+    return Box(reach.lo.copy(), reach.hi + np.array([0.0, 0.0, 5.0]))
 
 
 def check_source(props: SnowProperties, scene: Box, source: Box) -> None:

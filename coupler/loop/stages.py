@@ -35,6 +35,7 @@ from coupler.loop.core import (
     check_source,
     core_wind,
     run_core,
+    run_domain,
     source_box,
     stage_params,
 )
@@ -99,13 +100,9 @@ class StageLoop:
         self.stats = RunStats(self.case_dir.name, inputs_fingerprint(self.case_dir, self.props))
         lo, hi = (np.asarray(b, dtype=float) for b in self.scene.bounds())
         self.scene_box = Box(lo, hi)
-        source = source_box(self.props)
-        check_source(self.props, self.scene_box, source)
+        check_source(self.props, self.scene_box, source_box(self.props))
         check_objects_reach(self.case_dir, self.props)
-        # Upstream of the scene packages may still drift in; below its bottom nothing is left
-        # to land on.
-        reach = self.scene_box.union(source)
-        self.domain = Box(reach.lo.copy(), reach.hi + np.array([0.0, 0.0, 5.0]))
+        self.domain = run_domain(self.props, self.scene_box)
         self.wind = StageWind(self.case_dir, self.props, self.scene_box, self.domain, np_ranks)
         self.error: np.ndarray | None = None  # the depth's standard error so far [m]
         self.planner = PiecePlanner.from_props(self.props)

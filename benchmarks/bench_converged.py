@@ -1,0 +1,403 @@
+"""Converged snow on the shipped scenes: how far one run's drift map is from the physics'
+answer, and whether the error it reports says so.
+
+The wind of `houses` is solved once (one run through the stage loop, as shipped); its stages
+then run in the core for ten seeds with that wind (a shipped run reuses it too: the snow moves
+less than ``wind.remeshTolerance``). Measured, with the issue's targets:
+
+- open ground upwind of the houses (x -14..-9 m, |y| < 10 m): bare raster points (<= 2 %) and
+  the coefficient of variation of 1 m block means (<= 5 %), each seed;
+- each house's windward drift, its 2 m upwind band: volume and peak depth, CV over the seeds
+  (<= 3 %);
+- honest error bars on `flat`, `sphere` and `houses`: the median over snow-covered 1 m cells of
+  (the reported standard error) / (the standard deviation over the seeds), in [0.67, 1.5];
+- a shadow's edge: windless, vertical fall (no lift) from a source ending at x = 0 onto flat
+  ground; the 10-90 % rise of the depth across it against the kernel + 2 voxels;
+- the windward bands' and the lee bands' mean depths against the mean of several seeds of the
+  per-package deposition (10 %).
+
+    python -m benchmarks.bench_converged [--quick] [--seeds 10] [--package-seeds 4]
+    python -m benchmarks.bench_converged --measure CASE   # one finished houses case's figures
+
+Writes benchmarks/results/converged[_quick].json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyvista as pv
+
+import snow_core as sc
+from benchmarks.harness.results import write_results
+from coupler.case.scenes import houses_scene, write_scene
+from coupler.config import edit_properties, load_properties
+from coupler.loop.core import ERROR_CELL, Box, build_scene, core_wind, run_domain, stage_params
+from coupler.loop.pieces import piece_stream
+from coupler.loop.stages import run_case
+from coupler.output.depth_error import batch_depths
+from coupler.output.stage import depth_raster
+from coupler.wind.sample import SampledWind, read_wind_vti
+from tests.helpers.meshes import box
+
+OPEN_GROUND = ((-14.0, -10.0), (-9.0, 10.0))  # x, y of the open ground upwind of the houses
+BAND = 2.0  # [m] windward and lee bands of a house
+BARE = 1e-4  # [m] a raster point with less snow is bare
+
+
+def house_footprints() -> list[tuple[float, float, float, float]]:
+    """(x0, y0, x1, y1) of each house of the shipped scene."""
+    out = []
+    for shape in houses_scene().objects["houses"]:
+        (x0, y0, _), (sx, sy, _) = shape.at, shape.size
+        out.append((x0, y0, x0 + sx, y0 + sy))
+    return out
+
+
+@dataclass
+class Raster:
+    """A depth raster (nx, ny) [m] and its grid."""
+
+    depth: np.ndarray
+    origin: tuple[float, float]
+    spacing: float
+
+    @classmethod
+    def of(cls, image: pv.ImageData) -> Raster:
+        nx, ny = int(image.dimensions[0]), int(image.dimensions[1])
+        depth = np.asarray(image.point_data["depth"], dtype=float).reshape(ny, nx).T
+        return cls(depth, (float(image.origin[0]), float(image.origin[1])), float(image.spacing[0]))
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        nx, ny = self.depth.shape
+        return (
+            self.origin[0] + self.spacing * np.arange(nx),
+            self.origin[1] + self.spacing * np.arange(ny),
+        )
+
+    def window(self, x: tuple[float, float], y: tuple[float, float]) -> np.ndarray:
+        """The points with x0 <= x < x1 and y0 <= y < y1."""
+        ax, ay = self.axes()
+        eps = 1e-9 * self.spacing
+        ix = (ax >= x[0] - eps) & (ax < x[1] - eps)
+        iy = (ay >= y[0] - eps) & (ay < y[1] - eps)
+        return self.depth[np.ix_(ix, iy)]
+
+    def cells(self, cell: float = ERROR_CELL) -> np.ndarray:
+        """Mean depth over cell × cell blocks from the raster's origin (whole blocks only)."""
+        per = int(round(cell / self.spacing))
+        nx, ny = (n // per for n in self.depth.shape)
+        d = self.depth[: nx * per, : ny * per]
+        return d.reshape(nx, per, ny, per).mean(axis=(1, 3))
+
+
+def open_ground(r: Raster) -> dict[str, float]:
+    """Bare points and the 1 m block CV on the open ground upwind of the houses."""
+    (x0, y0), (x1, y1) = OPEN_GROUND
+    d = r.window((x0, x1), (y0, y1))
+    per = int(round(1.0 / r.spacing))
+    nx, ny = (n // per for n in d.shape)
+    blocks = d[: nx * per, : ny * per].reshape(nx, per, ny, per).mean(axis=(1, 3))
+    return {
+        "bare": float((d < BARE).mean()),
+        "blockCV": float(blocks.std() / blocks.mean()),
+        "mean": float(d.mean()),
+        "blocks": int(blocks.size),
+    }
+
+
+def house_bands(r: Raster) -> list[dict[str, float]]:
+    """Each house's windward band (2 m upwind of its wall) and lee band (2 m downwind):
+    volume [m³], peak and mean depth [m]."""
+    out = []
+    area = r.spacing**2
+    for x0, y0, x1, y1 in house_footprints():
+        wind = r.window((x0 - BAND, x0), (y0, y1))
+        lee = r.window((x1, x1 + BAND), (y0, y1))
+        out.append({
+            "volume": float(wind.sum() * area), "peak": float(wind.max()),
+            "mean": float(wind.mean()), "leeMean": float(lee.mean()),
+        })  # fmt: skip
+    return out
+
+
+def measure_case(case: Path) -> dict[str, Any]:
+    """The figures of a finished `houses` case: its last stage's raster, and its stats."""
+    stats = json.loads((case / "snow" / "stats.json").read_text())
+    last = stats["stages"][-1]["stage"]
+    r = Raster.of(pv.read(case / "snow" / f"stage_{last:04d}" / "depth.vti"))
+    seconds = {k: round(sum(s["seconds"][k] for s in stats["stages"]), 1) for k in
+               stats["stages"][0]["seconds"]}  # fmt: skip
+    return {
+        "openGround": open_ground(r),
+        "houses": house_bands(r),
+        "seconds": seconds,
+        "packages": [s["packages"] for s in stats["stages"]],
+        "error": [s.get("error") for s in stats["stages"]],
+        "remeshed": [s["remeshed"] for s in stats["stages"]],
+        "slope": [[s["maxSlopeDeg"], 90.0 - s["thetaAORDeg"]] for s in stats["stages"]],
+    }
+
+
+# -- seeds in the core with a fixed wind ------------------------------------------------------
+
+
+@dataclass
+class SeedRun:
+    raster: Raster
+    se_cells: np.ndarray | None  # reported standard error of each 1 m cell [m] (flux only)
+    seconds: float
+    packages: int
+    closes: float  # |level set − (emitted − left − discarded − eroded)| / emitted, worst stage
+
+
+def cell_errors(settles: dict[str, Any], r: Raster, kernel: float) -> np.ndarray:
+    """The stage's standard error [m] of each 1 m cell's mean depth, from its batches."""
+    nx, ny = r.depth.shape
+    layers = batch_depths(settles, r.origin, r.spacing, (nx, ny), kernel)[:-1]
+    per = int(round(ERROR_CELL / r.spacing))
+    cx, cy = nx // per, ny // per
+    cells = layers[:, : cx * per, : cy * per].reshape(-1, cx, per, cy, per).mean(axis=(2, 4))
+    return math.sqrt(len(cells)) * cells.std(axis=0, ddof=1)
+
+
+def run_seeds_core(
+    case: Path, seed: int, sampled: SampledWind | None, overrides: dict[str, Any]
+) -> SeedRun:
+    """Every stage of ``case`` in the core alone, with ``sampled`` as each stage's wind."""
+    edit_properties(case, {"seed": seed, **overrides})
+    props = load_properties(case)
+    scene = build_scene(case, props)
+    lo, hi = (np.asarray(b, dtype=float) for b in scene.bounds())
+    scene_box = Box(lo, hi)
+    domain = run_domain(props, scene_box)
+    voxel = props.level_set.voxel_size
+    kernel = props.packages.kernel_radius * voxel
+    flux = props.packages.deposition == "flux"
+    var, packages, closes, seconds = None, 0, 0.0, 0.0
+    for stage in range(props.snowfall.stages):
+        params = stage_params(props, stage, domain)
+        params.stage = piece_stream(stage, 0)
+        wind = core_wind(props.wind_for_stage(stage), sampled)
+        before = scene.snow_volume()
+        start = time.perf_counter()
+        st = scene.run_stage(wind, params)
+        seconds += time.perf_counter() - start
+        packages += st.packages
+        brought = st.emitted - st.left - st.discarded - st.eroded
+        closes = max(closes, abs(scene.snow_volume() - before - brought) / st.emitted)
+        if flux:
+            r = Raster.of(depth_raster(scene, lo, hi, voxel))
+            se = cell_errors(scene.last_settles(), r, kernel)
+            var = se**2 if var is None else var + se**2
+    raster = Raster.of(depth_raster(scene, lo, hi, voxel))
+    se_cells = None if var is None else np.sqrt(var)
+    return SeedRun(raster, se_cells, seconds, packages, closes)
+
+
+def honesty(runs: list[SeedRun]) -> dict[str, float]:
+    """Median over snow-covered 1 m cells of the reported standard error (RMS over the seeds)
+    / the standard deviation of the cell's depth over the seeds."""
+    cells = np.array([r.raster.cells() for r in runs])
+    mean, std = cells.mean(axis=0), cells.std(axis=0, ddof=1)
+    reported = np.sqrt(np.mean([r.se_cells**2 for r in runs], axis=0))
+    nx, ny = (min(a, b) for a, b in zip(mean.shape, reported.shape, strict=True))
+    mean, std, reported = mean[:nx, :ny], std[:nx, :ny], reported[:nx, :ny]
+    covered = (mean > 0.1 * mean.mean()) & (std > 0)
+    ratio = reported[covered] / std[covered]
+    return {
+        "ratio": float(np.median(ratio)),
+        "ratioQuartiles": [float(np.quantile(ratio, 0.25)), float(np.quantile(ratio, 0.75))],
+        "cells": int(covered.sum()),
+        "relativeStd": float(np.median(std[covered] / mean[covered])),
+        "relativeReported": float(np.median(reported[covered] / mean[covered])),
+    }
+
+
+def cv(values: list[float]) -> float:
+    a = np.asarray(values, dtype=float)
+    return float(a.std(ddof=1) / a.mean())
+
+
+# -- a shadow's edge --------------------------------------------------------------------------
+
+
+def edge_width(method: str, voxel: float, kernel_radius: float, seeds: int) -> dict[str, Any]:
+    """10-90 % rise of the depth across a shadow's edge: windless, packages falling straight
+    down (no lift) from a source whose edge is x = 0, onto flat ground. The snow's own edge is
+    then a step at x = 0, and every bit of width is the deposition's (the per-package one
+    writes f_c shapes two voxels wide, the flux one spreads over its kernel)."""
+    step = voxel / 4
+    x0, nx, ny = -0.3, int(round(0.8 / step)), int(round(0.8 / step))
+    depth, widths, seconds = np.zeros(nx), [], 0.0
+    for seed in range(1, seeds + 1):
+        scene = sc.Scene(voxel_size=voxel, half_width=3)
+        scene.add_object("ground", *box((-1.0, -0.7, -0.2), (1.2, 0.7, 0.0)), 0.8)
+        p = sc.StageParams()
+        p.temperature, p.volume, p.seed, p.deposition = -8.0, 0.04 * 0.8 * 1.2, seed, method
+        p.source_origin, p.source_u, p.source_v = (0.0, -0.6, 1.0), (0.8, 0, 0), (0, 1.2, 0)
+        p.lift_radius_max = 0.0
+        p.package_radius, p.min_slide_radius = 2 * voxel, 1.2 * voxel
+        p.kernel_radius, p.target_error = kernel_radius, 0.0
+        if method == "flux":
+            p.package_count = 40000
+        p.validate(voxel)
+        start = time.perf_counter()
+        scene.run_stage(sc.Wind(speed=0.0), p)
+        seconds += time.perf_counter() - start
+        # The depth along x, averaged over |y| < 0.4 m.
+        profile = np.asarray(scene.depth_raster((x0, -0.4), step, nx, ny)).mean(axis=1)
+        depth += profile
+        widths.append(rise_width(profile, step, x0))
+    mean = depth / seeds
+    x = x0 + step * np.arange(nx)
+    return {
+        "method": method,
+        "width": rise_width(mean, step, x0),
+        "widthEachSeed": widths,
+        "bound": (kernel_radius + 2) * voxel,
+        "voxel": voxel,
+        "seconds": seconds / seeds,
+        "profile": [[round(float(a), 4), float(b)] for a, b in zip(x, mean, strict=True)],
+    }
+
+
+def rise_width(profile: np.ndarray, step: float, x0: float) -> float:
+    """Distance between where the depth first reaches 10 % and 90 % of its plateau (its mean
+    over 0.15 < x < 0.45 m), interpolated between raster points."""
+    x = x0 + step * np.arange(len(profile))
+    plateau = float(profile[(x > 0.15) & (x < 0.45)].mean())
+    if plateau <= 0:
+        return math.nan
+
+    def crossing(level: float) -> float:
+        i = int(np.argmax(profile >= level))
+        if i == 0:
+            return float(x[0])
+        a, b = profile[i - 1], profile[i]
+        return float(x[i - 1] + step * (level - a) / (b - a))
+
+    return crossing(0.9 * plateau) - crossing(0.1 * plateau)
+
+
+# -- the scenes -------------------------------------------------------------------------------
+
+
+def windless(name: str, seeds: int, overrides: dict[str, Any], work: Path) -> dict[str, Any]:
+    case = work / name
+    write_scene(case, name)
+    runs = [run_seeds_core(case, s, None, overrides) for s in range(1, seeds + 1)]
+    return {
+        "honesty": honesty(runs),
+        "seconds": float(np.mean([r.seconds for r in runs])),
+        "packages": int(np.mean([r.packages for r in runs])),
+        "closes": max(r.closes for r in runs),
+    }
+
+
+def houses(seeds: int, package_seeds: int, overrides: dict[str, Any], work: Path, np_ranks: int):
+    case = work / "houses"
+    write_scene(case, "houses")
+    edit_properties(case, overrides)
+    start = time.perf_counter()
+    run_case(case, np=np_ranks, show_progress=False)
+    shipped = {**measure_case(case), "wall": round(time.perf_counter() - start, 1)}
+    print("houses as shipped:", json.dumps(shipped["openGround"]), shipped["seconds"])
+    sampled = read_wind_vti(case / "snow" / "stage_0000" / "wind.vti")
+    core = work / "houses_core"
+    shutil.copytree(case / "constant", core / "constant")
+    flux = [run_seeds_core(core, s, sampled, overrides) for s in range(1, seeds + 1)]
+    print(f"houses: {seeds} seeds, {np.mean([r.seconds for r in flux]):.1f} s each")
+    package = [
+        run_seeds_core(core, s, sampled, {**overrides, "packages.deposition": "package"})
+        for s in range(1, package_seeds + 1)
+    ]
+    print(
+        f"houses per package: {package_seeds} seeds, {np.mean([r.seconds for r in package]):.1f} s"
+    )
+    grounds = [open_ground(r.raster) for r in flux]
+    bands = [house_bands(r.raster) for r in flux]
+    pbands = [house_bands(r.raster) for r in package]
+    per_house = []
+    for h in range(len(house_footprints())):
+
+        def mean_of(rows, key, h=h):
+            return float(np.mean([b[h][key] for b in rows]))
+
+        per_house.append({
+            "volumeCV": cv([b[h]["volume"] for b in bands]),
+            "peakCV": cv([b[h]["peak"] for b in bands]),
+            "volume": mean_of(bands, "volume"), "peak": mean_of(bands, "peak"),
+            "windwardMean": mean_of(bands, "mean"), "windwardMeanPackage": mean_of(pbands, "mean"),
+            "leeMean": mean_of(bands, "leeMean"), "leeMeanPackage": mean_of(pbands, "leeMean"),
+        })  # fmt: skip
+    return {
+        "shipped": shipped,
+        "openGround": {
+            "bareMax": max(g["bare"] for g in grounds),
+            "blockCVMax": max(g["blockCV"] for g in grounds),
+            "seeds": grounds,
+            "package": [open_ground(r.raster) for r in package],
+        },
+        "houses": per_house,
+        "honesty": honesty(flux),
+        "seconds": float(np.mean([r.seconds for r in flux])),
+        "secondsPackage": float(np.mean([r.seconds for r in package])),
+        "packages": int(np.mean([r.packages for r in flux])),
+        "packagesPackage": int(np.mean([r.packages for r in package])),
+        "closes": max(r.closes for r in flux),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer seeds, one stage on flat/sphere")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--package-seeds", type=int, default=4)
+    ap.add_argument("--np", type=int, default=2, help="MPI ranks of the one wind solve")
+    ap.add_argument("--only", help="comma-separated parts: houses,flat,sphere,edge")
+    ap.add_argument("--measure", type=Path, help="print the figures of a finished houses case")
+    args = ap.parse_args()
+    if args.measure:
+        print(json.dumps(measure_case(args.measure), indent=1))
+        return
+    parts = (args.only or "edge,flat,sphere,houses").split(",")
+    seeds = 5 if args.quick else args.seeds
+    short = {"snowfall.stages": 1} if args.quick else {}
+    out: dict[str, Any] = {"seeds": seeds, "load": os.getloadavg()}
+    work = Path(tempfile.mkdtemp(prefix="bench_converged_"))
+    start = time.perf_counter()
+    try:
+        if "edge" in parts:
+            out["edge"] = [
+                edge_width(m, 0.02, 2.0, 3 if args.quick else 4) for m in ("flux", "package")
+            ]
+            print("edge:", [(e["method"], round(e["width"], 4), e["bound"]) for e in out["edge"]])
+        for name in ("flat", "sphere"):
+            if name in parts:
+                out[name] = windless(name, seeds, short, work)
+                print(name, json.dumps(out[name]))
+        if "houses" in parts:
+            out["houses"] = houses(
+                seeds, 2 if args.quick else args.package_seeds, {}, work, args.np
+            )
+            print("houses", json.dumps({k: v for k, v in out["houses"].items() if k != "shipped"}))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    out["wall"] = round(time.perf_counter() - start, 1)
+    out["loadAfter"] = os.getloadavg()
+    write_results("converged", out, args.quick)
+
+
+if __name__ == "__main__":
+    main()
