@@ -39,6 +39,7 @@ import numpy as np
 import pyvista as pv
 
 import snow_core as sc
+from benchmarks.harness import RESULTS
 from benchmarks.harness.results import write_results
 from coupler.case.scenes import houses_scene, write_scene
 from coupler.config import edit_properties, load_properties
@@ -53,6 +54,7 @@ from tests.helpers.meshes import box
 OPEN_GROUND = ((-14.0, -10.0), (-9.0, 10.0))  # x, y of the open ground upwind of the houses
 BAND = 2.0  # [m] windward and lee bands of a house
 BARE = 1e-4  # [m] a raster point with less snow is bare
+FLUX = {"packages.deposition": "flux"}  # what the seeds run (the scenes may ship `package`)
 
 
 def house_footprints() -> list[tuple[float, float, float, float]]:
@@ -296,7 +298,7 @@ def rise_width(profile: np.ndarray, step: float, x0: float) -> float:
 def windless(name: str, seeds: int, overrides: dict[str, Any], work: Path) -> dict[str, Any]:
     case = work / name
     write_scene(case, name)
-    runs = [run_seeds_core(case, s, None, overrides) for s in range(1, seeds + 1)]
+    runs = [run_seeds_core(case, s, None, {**overrides, **FLUX}) for s in range(1, seeds + 1)]
     return {
         "honesty": honesty(runs),
         "seconds": float(np.mean([r.seconds for r in runs])),
@@ -316,7 +318,7 @@ def houses(seeds: int, package_seeds: int, overrides: dict[str, Any], work: Path
     sampled = read_wind_vti(case / "snow" / "stage_0000" / "wind.vti")
     core = work / "houses_core"
     shutil.copytree(case / "constant", core / "constant")
-    flux = [run_seeds_core(core, s, sampled, overrides) for s in range(1, seeds + 1)]
+    flux = [run_seeds_core(core, s, sampled, {**overrides, **FLUX}) for s in range(1, seeds + 1)]
     print(f"houses: {seeds} seeds, {np.mean([r.seconds for r in flux]):.1f} s each")
     package = [
         run_seeds_core(core, s, sampled, {**overrides, "packages.deposition": "package"})
@@ -362,7 +364,7 @@ def houses(seeds: int, package_seeds: int, overrides: dict[str, Any], work: Path
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer seeds, one stage on flat/sphere")
-    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seeds", type=int, help="seeds a scene (10; --quick 5)")
     ap.add_argument("--package-seeds", type=int, default=4)
     ap.add_argument("--np", type=int, default=2, help="MPI ranks of the one wind solve")
     ap.add_argument("--only", help="comma-separated parts: houses,flat,sphere,edge")
@@ -372,7 +374,7 @@ def main() -> None:
         print(json.dumps(measure_case(args.measure), indent=1))
         return
     parts = (args.only or "edge,flat,sphere,houses").split(",")
-    seeds = 5 if args.quick else args.seeds
+    seeds = args.seeds or (5 if args.quick else 10)
     short = {"snowfall.stages": 1} if args.quick else {}
     out: dict[str, Any] = {"seeds": seeds, "load": os.getloadavg()}
     work = Path(tempfile.mkdtemp(prefix="bench_converged_"))
@@ -396,6 +398,14 @@ def main() -> None:
         shutil.rmtree(work, ignore_errors=True)
     out["wall"] = round(time.perf_counter() - start, 1)
     out["loadAfter"] = os.getloadavg()
+    if args.only:  # keep the other parts of an earlier run
+        path = RESULTS / f"converged{'_quick' if args.quick else ''}.json"
+        earlier = json.loads(path.read_text()) if path.is_file() else {}
+        run = {k: out[k] for k in ("seeds", "load", "loadAfter", "wall")}
+        parts_out = {k: v for k, v in out.items() if k in parts}
+        out = {**earlier, **parts_out, f"run_{'_'.join(parts)}": run}
+        for k in ("quick", "machine"):
+            out.pop(k, None)
     write_results("converged", out, args.quick)
 
 
