@@ -54,7 +54,7 @@ void bindMeasures(nb::class_<Scene>& scene) {
           "summed over all intervals: float64 (nx, ny).")
       .def("max_slope_deg", &Scene::maxSlopeDeg, nb::call_guard<nb::gil_scoped_release>(),
            "99th area-weighted percentile of the snow slope [deg] over free-surface faces "
-           "(>= 2 voxels from every solid, facing up).")
+           "(>= sqrt(6) voxels from every solid, facing up).")
       .def("voxel_count", &Scene::voxelCount, "Active voxels of all snow grids.")
       .def(
           "bounds",

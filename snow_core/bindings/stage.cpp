@@ -119,6 +119,9 @@ void bindStats(nb::module_& m) {
   stat("stray", &S::stray,
        "flux deposition: volume with no surface of its object in the kernel's reach, packed "
        "instead (part of packed)");
+  stat("piled", &S::piled,
+       "flux deposition: volume over the layer's one-voxel thickness cap where settles crowd, "
+       "piled as f_c shapes where it settled (part of packed)");
   stat("voxels", &S::voxels, "active voxels of all snow grids");
   stat("seconds", &S::seconds, "wall time of the stage [s]");
   stat("updateSeconds", &S::updateSeconds, "of which in level-set updates [s]");

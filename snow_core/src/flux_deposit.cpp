@@ -137,24 +137,38 @@ double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& ow
   return norm;
 }
 
-/// Thickness [m] per voxel of object @a o from its sources, summed in source order.
-DoubleGrid::Ptr spreadObject(const Spreader& sp, const FloatGrid& own,
-                             const std::vector<FluxAccumulator::Source>& src, FluxLayer& out) {
+/// The kernel weights of sources [c0, c1), computed in parallel; returns their norms.
+std::vector<double> chunkWeights(const Spreader& sp, const FloatGrid& own,
+                                 const std::vector<FluxAccumulator::Source>& src, size_t c0,
+                                 size_t c1, std::vector<std::vector<Weighted>>& lists) {
+  lists.assign(c1 - c0, {});
+  std::vector<double> norms(c1 - c0, 0.0);
+  tbb::parallel_for(tbb::blocked_range<size_t>(c0, c1, 16),
+                    [&](const tbb::blocked_range<size_t>& r) {
+                      UnionField uni(sp.grids, sp.dx);
+                      for (size_t i = r.begin(); i < r.end(); ++i)
+                        norms[i - c0] = sp.weights(src[i], own, uni, lists[i - c0]);
+                    });
+  return norms;
+}
+
+/// Thickness [m] per voxel of object @a o from its sources, each scaled by @a share (all 1
+/// when empty), summed in source order. Sources with too little interface in reach are
+/// strays: @a norms gets 0 for them and their volume is booked in @a out.
+DoubleGrid::Ptr layObject(const Spreader& sp, const FloatGrid& own,
+                          const std::vector<FluxAccumulator::Source>& src,
+                          const std::vector<double>& share, std::vector<double>& norms,
+                          FluxLayer& out) {
   DoubleGrid::Ptr thick = DoubleGrid::create(0.0);
   DoubleGrid::Accessor hacc = thick->getAccessor();
   const size_t n = src.size();
+  norms.assign(n, 0.0);
+  std::vector<std::vector<Weighted>> lists;
   for (size_t c0 = 0; c0 < n; c0 += kChunk) {
     const size_t c1 = std::min(n, c0 + kChunk);
-    std::vector<std::vector<Weighted>> lists(c1 - c0);
-    std::vector<double> norms(c1 - c0, 0.0);
-    tbb::parallel_for(tbb::blocked_range<size_t>(c0, c1, 16),
-                      [&](const tbb::blocked_range<size_t>& r) {
-                        UnionField uni(sp.grids, sp.dx);
-                        for (size_t i = r.begin(); i < r.end(); ++i)
-                          norms[i - c0] = sp.weights(src[i], own, uni, lists[i - c0]);
-                      });
+    const std::vector<double> chunk = chunkWeights(sp, own, src, c0, c1, lists);
     for (size_t i = c0; i < c1; ++i) {
-      const double norm = norms[i - c0];
+      const double norm = chunk[i - c0];
       // Too little interface of this object in reach: h = V W / norm is unbounded as norm
       // goes to 0, so the source is packed instead.
       if (!(norm >= sp.minNorm)) {
@@ -163,11 +177,66 @@ DoubleGrid::Ptr spreadObject(const Spreader& sp, const FloatGrid& own,
         out.strayVolume.push_back(src[i].volume);
         continue;
       }
-      const double k = src[i].volume / norm;
+      norms[i] = norm;
+      const double v = src[i].volume * (share.empty() ? 1.0 : share[i]);
+      const double k = v / norm;
       for (const Weighted& t : lists[i - c0])
         hacc.setValueOn(t.ijk, hacc.getValue(t.ijk) + k * t.weight);
-      out.spread += src[i].volume;
+      out.spread += v;
     }
+  }
+  return thick;
+}
+
+/// Each source's share of its volume that keeps every voxel within @a cap [m]: with H_c the
+/// thickest voxel of source c's footprint in @a thick, s_c = min(1, cap / H_c), so that at any
+/// voxel t, sum_c s_c h_ct <= cap sum_c h_ct / h_t = cap.
+std::vector<double> cappedShares(const Spreader& sp, const FloatGrid& own,
+                                 const std::vector<FluxAccumulator::Source>& src,
+                                 const std::vector<double>& norms, const DoubleGrid& thick,
+                                 double cap) {
+  std::vector<double> share(src.size(), 1.0);
+  std::vector<std::vector<Weighted>> lists;
+  for (size_t c0 = 0; c0 < src.size(); c0 += kChunk) {
+    const size_t c1 = std::min(src.size(), c0 + kChunk);
+    chunkWeights(sp, own, src, c0, c1, lists);
+    tbb::parallel_for(tbb::blocked_range<size_t>(c0, c1, 64),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                        DoubleGrid::ConstAccessor h = thick.getConstAccessor();
+                        for (size_t i = r.begin(); i < r.end(); ++i) {
+                          if (norms[i] == 0.0) continue;  // a stray
+                          double top = 0.0;
+                          for (const Weighted& t : lists[i - c0])
+                            top = std::max(top, h.getValue(t.ijk));
+                          if (top > cap) share[i] = cap / top;
+                        }
+                      });
+  }
+  return share;
+}
+
+/// The layer of object @a o from its sources: spread, and where a voxel would grow by more
+/// than FluxSettings::thicknessCap, every source reaching it is scaled back (cappedShares) and
+/// the rest of its volume is piled where it settled.
+DoubleGrid::Ptr spreadObject(const Spreader& sp, const FloatGrid& own,
+                             const std::vector<FluxAccumulator::Source>& src, FluxLayer& out) {
+  std::vector<double> norms;
+  const FluxLayer start = out;
+  DoubleGrid::Ptr thick = layObject(sp, own, src, {}, norms, out);
+  const double cap = sp.s.thicknessCap;
+  if (!(cap > 0.0)) return thick;
+  double top = 0.0;
+  for (auto it = thick->cbeginValueOn(); it; ++it) top = std::max(top, *it);
+  if (!(top > cap)) return thick;
+  const std::vector<double> share = cappedShares(sp, own, src, norms, *thick, cap);
+  out = start;  // lay again, scaled: the strays come out the same
+  thick = layObject(sp, own, src, share, norms, out);
+  for (size_t i = 0; i < src.size(); ++i) {
+    const double rest = src[i].volume * (1.0 - share[i]);
+    if (norms[i] == 0.0 || !(rest > 0.0)) continue;
+    out.pileAt.push_back(src[i].at);
+    out.pileVolume.push_back(rest);
+    out.piled += rest;
   }
   return thick;
 }
@@ -220,11 +289,11 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
         left[i] -= step;  // exactly 0 once |left| <= maxPass
         more = more || left[i] != 0.0;
         const Coord& c = at[i];
+        // Written voxels stay active until the re-distancing and bound() have seen them: an
+        // interior tile value here would be frozen, however far its neighbours are out (a
+        // column of snow a voxel wide, which neither the tracker nor the relaxation reads).
         const float nv = float(double(a.getValue(c)) - step);
-        if (nv <= -fw)
-          a.setValueOff(c, -fw);
-        else if (nv < fw)
-          a.setValueOn(c, nv);
+        if (nv < fw) a.setValueOn(c, std::max(nv, -fw));
         m.setValueOn(c);
       }
       if (redistance) {

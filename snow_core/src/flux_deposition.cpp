@@ -33,6 +33,9 @@ FluxDeposition::FluxDeposition(Scene& scene, const StageParams& p, double thetaA
   }
   settings_.kernelRadius = p.kernelRadius * scene.voxelSize();
   settings_.maxPass = 1.0 * scene.voxelSize();
+  // A layer reaches at most the band's half width out from the surface (spreadFlux extends
+  // it no further): thicker crowds are piled, as the per-package deposition builds a drift.
+  settings_.thicknessCap = double(scene.snow(0).background());
   settings_.up = -down;
   settings_.minUp = std::sin(thetaAorRad);
   settles_.batches = p.batches;
@@ -76,6 +79,9 @@ void FluxDeposition::update(bool relax) {
     stats_.stray += layer.strayVolume[i];
     packages_.pack(layer.strayVolume[i], layer.strayAt[i]);
   }
+  stats_.piled += layer.piled;
+  for (size_t i = 0; i < layer.pileVolume.size(); ++i)
+    packages_.pack(layer.pileVolume[i], layer.pileAt[i]);
   if (relax && p_.avalancheDepth > 0.0)
     for (const auto& r : packages_.avalanche()) settles_.add(r.at, -r.volume, -1);
   ++stats_.updates;

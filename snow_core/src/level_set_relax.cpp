@@ -148,6 +148,7 @@ std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::writeErosion(
   std::unordered_map<Coord, Cell, CoordHash> cells;
   for (const Change& ch : changes) {
     const float before = uni(ch.ijk);
+    bool changed = false;
     for (size_t g = 0; g < acc_.size(); ++g) {
       const float old = acc_[g].getValue(ch.ijk);
       // Never below the solid: the snow grid is snow union solid.
@@ -157,9 +158,16 @@ std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::writeErosion(
         acc_[g].setValueOff(ch.ijk, w);
       else
         acc_[g].setValueOn(ch.ijk, nv);
-      // The cut is new surface: the next relax() checks it (a face taller than the cone is
-      // shaved a layer per pass).
-      if (trackRecent_) recent_.push_back(ch.ijk);
+      changed = true;
+    }
+    // The cut is new surface: the next relax() checks it (a face taller than the cone is
+    // shaved a layer per pass). Its new interface runs between a cut voxel and the uncut ones
+    // beside it, which may now be the steep side: both are checked.
+    if (changed && trackRecent_) {
+      recent_.push_back(ch.ijk);
+      for (const Coord& o : {Coord(1, 0, 0), Coord(-1, 0, 0), Coord(0, 1, 0), Coord(0, -1, 0),
+                             Coord(0, 0, 1), Coord(0, 0, -1)})
+        recent_.push_back(ch.ijk + o);
     }
     const double lost = (heaviside(before) - heaviside(uni(ch.ijk))) * dx_ * dx_ * dx_;
     if (!(lost > 0.0)) continue;

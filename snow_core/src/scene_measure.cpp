@@ -16,6 +16,9 @@
 namespace snow {
 
 namespace {
+/// A facet this many voxels from every solid is free surface (Scene::maxSlopeDeg).
+const double kFreeVoxels = std::sqrt(6.0);
+
 /// Voxels failing OpenVDB's Eikonal test (|grad phi|^2 in [0.5, 1.5] at the zero crossing).
 uint64_t eikonalFailureCount(const FloatGrid& grid, std::string* message = nullptr) {
   openvdb::tools::Diagnose<FloatGrid> diag(grid);
@@ -158,8 +161,10 @@ double Scene::maxSlopeDeg() const {
                         const auto& t = m.triangles[f];
                         const Vec3d a(m.points[t[0]]), b(m.points[t[1]]), c(m.points[t[2]]);
                         const Vec3d cen = (a + b + c) / 3.0;
-                        // Free surface only: at least two voxels from every solid.
-                        if (solid.phi(cen) < 2.0 * dx_) continue;
+                        // Free surface only: the gradient below (samples a voxel either
+                        // side, each interpolated from its cell's corners) reaches sqrt(6)
+                        // voxels out, so nearer a solid it reads the solid's face too.
+                        if (solid.phi(cen) < kFreeVoxels * dx_) continue;
                         const Vec3d facet = (b - a).cross(c - a);
                         const double area = 0.5 * facet.length();
                         if (area <= 0.0) continue;

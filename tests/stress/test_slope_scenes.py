@@ -1,4 +1,4 @@
-"""Seven generated scenes (benchmarks/stress_scenes.py, series 2026) that once broke the
+"""Thirteen generated scenes (benchmarks/stress_scenes.py, series 2026) that once broke the
 free-snow slope bound, max slope <= 90° - θ_AOR + 5°, now keep it and every other invariant.
 
 All have few updates and big packages for their voxel, so one deposit or one relaxation
@@ -21,8 +21,21 @@ Measured with the fixes (the slope read on the snows): 75.2° (30), 53.5° (126)
 the scatter of the central-difference normal on a resolved repose face with margin (exact
 cones read within 0.2°, tests/unit/test_core_scene.py).
 
-The series draws the deposition too (flux on odd indices): these run per package, as they
-did when they broke the bound.
+The series draws the deposition too (flux on odd indices): those seven run per package, as
+they did when they broke the bound. Six flux scenes of the series broke it too, in a sparse
+stage (a few packages of 6-17 voxels, one growth per round):
+
+- the relaxation's cut left its own new face unchecked: the face runs between a cut voxel
+  (now well outside, so not a seed) and the uncut voxel beside it (not written, so not a
+  seed). Scene 13: 61.2° after the growth, 72.3° after the relaxation, against 66.3°. The
+  voxels beside a cut are now checked in the next pass (56.8°);
+- a crowd of settles on a few voxels that may hold snow (a bowl's rim, scene 745) was laid as
+  a column a voxel wide and six tall, 84.2° against 61.3°. A growth now lays at most the
+  band's half width on a voxel and piles the rest as f_c shapes.
+
+A flux layer is then at most 3 voxels thick, grown in passes of one voxel (4 with rounding),
+and so is each of its up to 3 volume corrections: at most 16 passes a growth. Before the
+bound scene 13 took 826 passes in 5 growths.
 """
 
 from __future__ import annotations
@@ -37,6 +50,9 @@ SEED = 2026
 FIELDS = (3.0, 8.0)  # the benchmark's two CFD winds: the series' scenes depend on the count
 CALM_OR_UNIFORM = (30, 126, 702, 714, 729, 880)
 CFD = (824,)  # a bowl at -31.5 °C in the CFD wind (89.0° against 58.4° before)
+FLUX_CALM = (149, 337, 745, 767)
+FLUX_CFD = (13, 287)
+PASSES_PER_GROWTH = 16  # 4 passes (3 voxels, and rounding) for the layer and each of 3 corrections
 
 
 @pytest.fixture(scope="module")
@@ -51,6 +67,16 @@ def check(index: int, fields: list) -> None:
     assert result["stats"]["deposited"] > 0.0, spec.label()
 
 
+def check_flux(index: int, fields: list) -> None:
+    spec = scene_spec(SEED, index, len(FIELDS))
+    assert spec.deposition == "flux"
+    result = run_scene(spec, fields)
+    stats = result["stats"]
+    assert result["failures"] == [], spec.label()
+    assert stats["deposited"] > 0.0, spec.label()
+    assert stats["growthPasses"] <= PASSES_PER_GROWTH * stats["subSteps"], spec.label()
+
+
 @pytest.mark.parametrize("index", CALM_OR_UNIFORM)
 def test_scene_keeps_the_slope_bound(index):
     assert scene_spec(SEED, index, len(FIELDS)).wind in ("calm", "uniform")
@@ -62,3 +88,16 @@ def test_scene_keeps_the_slope_bound(index):
 def test_cfd_scene_keeps_the_slope_bound(index, fields):
     assert scene_spec(SEED, index, len(FIELDS)).wind == "cfd"
     check(index, fields)
+
+
+@pytest.mark.parametrize("index", FLUX_CALM)
+def test_flux_scene_keeps_the_slope_bound(index):
+    assert scene_spec(SEED, index, len(FIELDS)).wind == "calm"
+    check_flux(index, [])
+
+
+@pytest.mark.cfd
+@pytest.mark.parametrize("index", FLUX_CFD)
+def test_flux_cfd_scene_keeps_the_slope_bound(index, fields):
+    assert scene_spec(SEED, index, len(FIELDS)).wind == "cfd"
+    check_flux(index, fields)

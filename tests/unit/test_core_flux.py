@@ -91,6 +91,11 @@ def test_flux_sphere_holds_the_slope_bound_and_closes():
     # and one closing round.
     assert stats.subSteps <= p.sub_steps + 9
     assert stats.maxSlopeDeg <= 90 - stats.thetaAORDeg + 5
+    # What slides off the sphere crowds at its foot: more than the band's half width a growth
+    # there is piled, so a layer is at most 3 voxels, 4 one-voxel passes with rounding, and
+    # so is each of its 3 corrections.
+    assert stats.piled > 0.0
+    assert stats.growthPasses <= 16 * stats.subSteps
     brought = stats.emitted - stats.left - stats.discarded
     assert scene.snow_volume() - before == pytest.approx(brought, rel=0.03)
     # Nothing on the sphere where its normal is flatter than the angle of repose allows.

@@ -18,6 +18,10 @@
 /// holds the volume by construction. Band voxels off the interface get the thickness of the
 /// interface point below them, so phi - h is the offset surface.
 ///
+/// Crowding: a voxel whose summed h would pass FluxSettings::thicknessCap H has every source
+/// c reaching it scaled by s_c = min(1, H / max_t h_t) over c's footprint, which bounds every
+/// voxel by H; the rest (1 - s_c) V_c is piled by the caller as a stable shape.
+///
 /// Growth: phi <- phi - h in passes, each writing at most FluxSettings::maxPass of what a voxel
 /// still has to grow (so the thin parts of a layer are done in the first pass and later passes
 /// touch only the thicker ones), every pass followed by a masked re-distancing
@@ -67,6 +71,12 @@ class FluxAccumulator {
 struct FluxSettings {
   double kernelRadius = 0.0;  ///< R [m]: support radius of the tangential biweight kernel
   double maxPass = 0.0;       ///< the thickest layer [m] one pass adds before re-distancing
+  /// The most [m] one sub-step's layer lays on a voxel (0: no bound). Where settles crowd
+  /// (the foot of a wall, the crease below a sphere), the sources reaching an over-thick voxel
+  /// are scaled back and the rest of their volume is piled where it settled, as the
+  /// per-package deposition builds a drift, rather than stacked into a column the repose
+  /// relaxation then has to cut down again.
+  double thicknessCap = 0.0;
   /// The repose rule: a voxel holds snow only where its normal n has n . up >= minUp
   /// (sin theta_AOR: no steeper than the angle of repose); snow is spread over those only.
   Vec3d up{0.0, 0.0, 1.0};
@@ -85,6 +95,11 @@ struct FluxLayer {
   /// down): the caller packs them. Position and normal in world units.
   std::vector<Vec3d> strayAt, strayNormal;
   std::vector<double> strayVolume;
+  /// The volume over FluxSettings::thicknessCap, per source (world position where it
+  /// settled), for the caller to pile; and its sum [m^3].
+  std::vector<Vec3d> pileAt;
+  std::vector<double> pileVolume;
+  double piled = 0;
   /// The voxels growth changes (those with a thickness and their neighbours), unique, in
   /// the tree's order.
   std::vector<Coord> region;
@@ -94,7 +109,9 @@ struct FluxLayer {
 /// object) with the kernel and repose rule of @a s. Reads the grids only. A source whose
 /// kernel finds less than FluxSettings::minArea of its kernel's flat-ground interface area
 /// among the voxels that may take it is a stray: normalising by a sliver of area would lay
-/// an unbounded thickness there. Runs in the caller's TBB arena; the result does not depend
+/// an unbounded thickness there. No voxel gets more than FluxSettings::thicknessCap: the
+/// sources reaching one that would are scaled back, the rest goes to FluxLayer::pileVolume.
+/// Runs in the caller's TBB arena; the result does not depend
 /// on the thread count.
 FluxLayer spreadFlux(const std::vector<FloatGrid*>& snow, const FluxAccumulator& acc,
                      const FluxSettings& s);
