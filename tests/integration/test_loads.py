@@ -63,10 +63,19 @@ def test_surface_carries_load_and_mu(step_case):
     owner = np.asarray(surface.point_data["object"])
     assert set(np.unique(owner)) == {-1, 0, 1, 2}  # not counted, ground, high, low
     # Each point's snow rests on its object: at the ground's top (z = 0) or on the roofs
-    # (z = 6, 3 m) within a voxel; ambiguous only where a wall meets the ground (≤ 1 %).
-    base_z = np.asarray(surface.points)[:, 2] - depth
+    # (z = 6, 3 m) within a voxel (0.2 m). Ambiguous only at a wall's foot, where the snow
+    # below meets the wall: left out within a voxel of the walls (the buildings span
+    # x 0-10-22 m, |y| <= 6 m), below the roof above.
+    points = np.asarray(surface.points)
+    base_z = points[:, 2] - depth
+    x, y, z_top = points[:, 0], points[:, 1], points[:, 2]
+    outer = (np.abs(np.abs(y) - 6.0) < 0.2) | (np.abs(x) < 0.2) | (np.abs(x - 22.0) < 0.2)
+    step = np.abs(x - 10.0) < 0.2  # the high building's wall above the low roof
+    foot = (outer & (z_top < 3.0)) | (step & (z_top < 6.0))
     for k, z in ((0, 0.0), (1, 6.0), (2, 3.0)):
-        assert np.mean(np.abs(base_z[owner == k] - z) < 0.2) > 0.99
+        mine = (owner == k) & ~foot
+        assert mine.sum() > 1000
+        assert np.all(np.abs(base_z[mine] - z) < 0.2), k
     # On the middle of the high roof the traced thickness equals the core's column depth
     # (depth.vti, bilinear): there the column holds only the roof's snow. Tolerance: one
     # voxel (0.2 m) of level-set resolution averaged over ≥ 100 points, so a quarter voxel.

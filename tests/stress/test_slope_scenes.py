@@ -1,4 +1,4 @@
-"""Thirteen generated scenes (benchmarks/stress_scenes.py, series 2026) that once broke the
+"""Fourteen generated scenes (benchmarks/stress_scenes.py, series 2026) that once broke the
 free-snow slope bound, max slope <= 90° - θ_AOR + 5°, now keep it and every other invariant.
 
 All have few updates and big packages for their voxel, so one deposit or one relaxation
@@ -16,13 +16,15 @@ shapes most of their snow:
   between the ground and the bowl's block, 2.1 voxels from both, read 78.2° against 78.0°).
   It reads the snows now, as the collision test and the relaxation do.
 
-Measured with the fixes (the slope read on the snows): 75.2° (30), 53.5° (126), 80.8° (702),
-51.6° (714), 66.6° (729), 51.0° (824), 76.7° (880), each under its bound; the 5° tolerance is
-the scatter of the central-difference normal on a resolved repose face with margin (exact
-cones read within 0.2°, tests/unit/test_core_scene.py).
+Measured with all the fixes below too: 74.9° (30), 53.4° (126), 80.8° (702), 48.6° (714),
+66.4° (729), 13.7° (824), 55.5° (880), each under its bound (824 and 880 read 51.0° and 76.7°
+while free surface began two voxels from a solid; their steepest faces lie nearer); flux:
+53.6° (13), 24.8° (149), 73.3° (287), 20.2° (337), 55.9° (745), 58.4° (749), 69.1° (767).
+The 5° tolerance is the scatter of the central-difference normal on a resolved repose face
+with margin (exact cones read within 0.2°, tests/unit/test_core_scene.py).
 
 The series draws the deposition too (flux on odd indices): those seven run per package, as
-they did when they broke the bound. Six flux scenes of the series broke it too, in a sparse
+they did when they broke the bound. Seven flux scenes of the series broke it too, in a sparse
 stage (a few packages of 6-17 voxels, one growth per round):
 
 - the relaxation's cut left its own new face unchecked: the face runs between a cut voxel
@@ -31,7 +33,10 @@ stage (a few packages of 6-17 voxels, one growth per round):
   voxels beside a cut are now checked in the next pass (56.8°);
 - a crowd of settles on a few voxels that may hold snow (a bowl's rim, scene 745) was laid as
   a column a voxel wide and six tall, 84.2° against 61.3°. A growth now lays at most the
-  band's half width on a voxel and piles the rest as f_c shapes.
+  band's half width on a voxel and piles the rest as f_c shapes;
+- the slope measure's free surface began two voxels from a solid, inside the reach of its
+  normal's stencil (sqrt(6) voxels): two facets of scene 749 at 2.07 voxels from the bowl read
+  its wall, 82.8° against 80.6°. Free surface now starts at sqrt(6) voxels.
 
 A flux layer is then at most 3 voxels thick, grown in passes of one voxel (4 with rounding),
 and so is each of its up to 3 volume corrections: at most 16 passes a growth. Before the
@@ -51,7 +56,7 @@ FIELDS = (3.0, 8.0)  # the benchmark's two CFD winds: the series' scenes depend 
 CALM_OR_UNIFORM = (30, 126, 702, 714, 729, 880)
 CFD = (824,)  # a bowl at -31.5 °C in the CFD wind (89.0° against 58.4° before)
 FLUX_CALM = (149, 337, 745, 767)
-FLUX_CFD = (13, 287)
+FLUX_CFD = (13, 287, 749)
 PASSES_PER_GROWTH = 16  # 4 passes (3 voxels, and rounding) for the layer and each of 3 corrections
 
 

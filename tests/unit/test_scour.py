@@ -89,9 +89,14 @@ def test_the_strip_stays_bare_and_the_snow_goes_downwind(calm_bed, scoured):
     assert scour[inner].mean() < 0.1 * calm[inner].mean(), (scour[inner].mean(), calm[inner])
 
     # What would have settled there settles further downwind, never upwind: the volume the
-    # deposits and packs gained upwind of the strip is the calm bed's, and downwind of it the
-    # calm bed's strip and downwind together, within 5 % (measured -3.3 % and +2.3 %; the
-    # depth itself is lumpy, packages being as large as the 3 cm layer).
+    # deposits and packs gained upwind of the strip is the calm bed's, and downwind the calm
+    # bed's strip and downwind together, within 5 % (the depth itself is lumpy, packages being
+    # as large as the 3 cm layer: 10 cm bins scatter by 15 %). The bed's edge is left out of
+    # the upwind side: within a package diameter and the repose cut of the 3 cm bed (10 cm) of
+    # the bare strip, deposits slide into it and the relaxation cuts the edge back, and that
+    # snow hops downwind too.
+    edge = STRIP + 0.1
+
     def gained(trace, lo: float, hi: float) -> float:
         total = 0.0
         for key, vol in (("deposits", "deposit_volumes"), ("packs", "pack_volumes")):
@@ -100,10 +105,8 @@ def test_the_strip_stays_bare_and_the_snow_goes_downwind(calm_bed, scoured):
         return total
 
     calm_trace, scour_trace = calm_bed[2], scoured[2]
-    assert gained(scour_trace, -9, -STRIP) == pytest.approx(
-        gained(calm_trace, -9, -STRIP), rel=0.05
-    )
-    assert gained(scour_trace, STRIP, 9) == pytest.approx(gained(calm_trace, -STRIP, 9), rel=0.05)
+    assert gained(scour_trace, -9, -edge) == pytest.approx(gained(calm_trace, -9, -edge), rel=0.05)
+    assert gained(scour_trace, -edge, 9) == pytest.approx(gained(calm_trace, -edge, 9), rel=0.05)
 
 
 def test_bad_scour_input_names_the_field():
