@@ -65,7 +65,8 @@ class Scene {
   /// 99th area-weighted percentile of the snow-only surface's slope [deg] over its free
   /// surface (facets at least sqrt(6) voxels from every solid, facing up: contact faces
   /// between snow and solid are not slopes, and nearer a solid the normal's stencil reads the
-  /// solid's face), with each facet's slope taken from the level-set normal at its centroid. A percentile, since a plain maximum is set by single facets and crests.
+  /// solid's face), with each facet's slope taken from the level-set normal at its centroid.
+  /// A percentile, since a plain maximum is set by single facets and crests.
   double maxSlopeDeg() const;
   uint64_t voxelCount() const;
   /// World bounds of the union snow union solid; false when the scene is empty.
