@@ -153,12 +153,13 @@ std::vector<double> chunkWeights(const Spreader& sp, const FloatGrid& own,
 }
 
 /// Thickness [m] per voxel of object @a o from its sources, each scaled by @a share (all 1
-/// when empty), summed in source order. Sources with too little interface in reach are
-/// strays: @a norms gets 0 for them and their volume is booked in @a out.
+/// when empty), summed in source order. @a norms gets each source's interface norm, 0 for a
+/// stray (too little interface of its object in reach: h = V W / norm is unbounded as norm
+/// goes to 0, so it is packed instead); the volume laid is added to @a spread.
 DoubleGrid::Ptr layObject(const Spreader& sp, const FloatGrid& own,
                           const std::vector<FluxAccumulator::Source>& src,
                           const std::vector<double>& share, std::vector<double>& norms,
-                          FluxLayer& out) {
+                          double& spread) {
   DoubleGrid::Ptr thick = DoubleGrid::create(0.0);
   DoubleGrid::Accessor hacc = thick->getAccessor();
   const size_t n = src.size();
@@ -169,20 +170,13 @@ DoubleGrid::Ptr layObject(const Spreader& sp, const FloatGrid& own,
     const std::vector<double> chunk = chunkWeights(sp, own, src, c0, c1, lists);
     for (size_t i = c0; i < c1; ++i) {
       const double norm = chunk[i - c0];
-      // Too little interface of this object in reach: h = V W / norm is unbounded as norm
-      // goes to 0, so the source is packed instead.
-      if (!(norm >= sp.minNorm)) {
-        out.strayAt.push_back(src[i].at);
-        out.strayNormal.push_back(src[i].normal);
-        out.strayVolume.push_back(src[i].volume);
-        continue;
-      }
+      if (!(norm >= sp.minNorm)) continue;
       norms[i] = norm;
       const double v = src[i].volume * (share.empty() ? 1.0 : share[i]);
       const double k = v / norm;
       for (const Weighted& t : lists[i - c0])
         hacc.setValueOn(t.ijk, hacc.getValue(t.ijk) + k * t.weight);
-      out.spread += v;
+      spread += v;
     }
   }
   return thick;
@@ -190,7 +184,8 @@ DoubleGrid::Ptr layObject(const Spreader& sp, const FloatGrid& own,
 
 /// Each source's share of its volume that keeps every voxel within @a cap [m]: with H_c the
 /// thickest voxel of source c's footprint in @a thick, s_c = min(1, cap / H_c), so that at any
-/// voxel t, sum_c s_c h_ct <= cap sum_c h_ct / h_t = cap.
+/// voxel t, sum_c s_c h_ct <= cap sum_c h_ct / h_t = cap. The weights are computed again
+/// rather than kept: a sub-step's lists of all sources would not fit in memory.
 std::vector<double> cappedShares(const Spreader& sp, const FloatGrid& own,
                                  const std::vector<FluxAccumulator::Source>& src,
                                  const std::vector<double>& norms, const DoubleGrid& thick,
@@ -220,20 +215,28 @@ std::vector<double> cappedShares(const Spreader& sp, const FloatGrid& own,
 /// the rest of its volume is piled where it settled.
 DoubleGrid::Ptr spreadObject(const Spreader& sp, const FloatGrid& own,
                              const std::vector<FluxAccumulator::Source>& src, FluxLayer& out) {
-  std::vector<double> norms;
-  const FluxLayer start = out;
-  DoubleGrid::Ptr thick = layObject(sp, own, src, {}, norms, out);
+  std::vector<double> norms, share;
+  double spread = out.spread;  // summed on in source order, as for one object
+  DoubleGrid::Ptr thick = layObject(sp, own, src, share, norms, spread);
   const double cap = sp.s.thicknessCap;
-  if (!(cap > 0.0)) return thick;
   double top = 0.0;
-  for (auto it = thick->cbeginValueOn(); it; ++it) top = std::max(top, *it);
-  if (!(top > cap)) return thick;
-  const std::vector<double> share = cappedShares(sp, own, src, norms, *thick, cap);
-  out = start;  // lay again, scaled: the strays come out the same
-  thick = layObject(sp, own, src, share, norms, out);
+  if (cap > 0.0)
+    for (auto it = thick->cbeginValueOn(); it; ++it) top = std::max(top, *it);
+  if (top > cap) {
+    share = cappedShares(sp, own, src, norms, *thick, cap);
+    spread = out.spread;
+    thick = layObject(sp, own, src, share, norms, spread);
+  }
+  out.spread = spread;
   for (size_t i = 0; i < src.size(); ++i) {
-    const double rest = src[i].volume * (1.0 - share[i]);
-    if (norms[i] == 0.0 || !(rest > 0.0)) continue;
+    if (norms[i] == 0.0) {
+      out.strayAt.push_back(src[i].at);
+      out.strayNormal.push_back(src[i].normal);
+      out.strayVolume.push_back(src[i].volume);
+      continue;
+    }
+    const double rest = share.empty() ? 0.0 : src[i].volume * (1.0 - share[i]);
+    if (!(rest > 0.0)) continue;
     out.pileAt.push_back(src[i].at);
     out.pileVolume.push_back(rest);
     out.piled += rest;

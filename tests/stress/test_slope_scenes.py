@@ -53,10 +53,11 @@ from benchmarks.stress_scenes import run_scene, scene_spec, tiny_cfd_fields
 
 SEED = 2026
 FIELDS = (3.0, 8.0)  # the benchmark's two CFD winds: the series' scenes depend on the count
-CALM_OR_UNIFORM = (30, 126, 702, 714, 729, 880)
-CFD = (824,)  # a bowl at -31.5 °C in the CFD wind (89.0° against 58.4° before)
-FLUX_CALM = (149, 337, 745, 767)
-FLUX_CFD = (13, 287, 749)
+# (index, deposition): the series' own deposition for the flux ones (odd indices).
+CALM_OR_UNIFORM = [(i, "package") for i in (30, 126, 702, 714, 729, 880)]
+CALM_OR_UNIFORM += [(i, "flux") for i in (149, 337, 745, 767)]
+CFD = [(824, "package")]  # a bowl at -31.5 °C in the CFD wind (89.0° against 58.4° before)
+CFD += [(i, "flux") for i in (13, 287, 749)]
 PASSES_PER_GROWTH = 16  # 4 passes (3 voxels, and rounding) for the layer and each of 3 corrections
 
 
@@ -65,44 +66,25 @@ def fields(tmp_path_factory):
     return tiny_cfd_fields(tmp_path_factory.mktemp("cfd"), FIELDS)
 
 
-def check(index: int, fields: list) -> None:
-    spec = dataclasses.replace(scene_spec(SEED, index, len(FIELDS)), deposition="package")
-    result = run_scene(spec, fields)
-    assert result["failures"] == [], spec.label()
-    assert result["stats"]["deposited"] > 0.0, spec.label()
-
-
-def check_flux(index: int, fields: list) -> None:
-    spec = scene_spec(SEED, index, len(FIELDS))
-    assert spec.deposition == "flux"
+def check(index: int, deposition: str, fields: list) -> None:
+    spec = dataclasses.replace(scene_spec(SEED, index, len(FIELDS)), deposition=deposition)
     result = run_scene(spec, fields)
     stats = result["stats"]
     assert result["failures"] == [], spec.label()
     assert stats["deposited"] > 0.0, spec.label()
-    assert stats["growthPasses"] <= PASSES_PER_GROWTH * stats["subSteps"], spec.label()
+    if deposition == "flux":
+        assert scene_spec(SEED, index, len(FIELDS)).deposition == "flux"
+        assert stats["growthPasses"] <= PASSES_PER_GROWTH * stats["subSteps"], spec.label()
 
 
-@pytest.mark.parametrize("index", CALM_OR_UNIFORM)
-def test_scene_keeps_the_slope_bound(index):
+@pytest.mark.parametrize(("index", "deposition"), CALM_OR_UNIFORM)
+def test_scene_keeps_the_slope_bound(index, deposition):
     assert scene_spec(SEED, index, len(FIELDS)).wind in ("calm", "uniform")
-    check(index, [])
+    check(index, deposition, [])
 
 
 @pytest.mark.cfd
-@pytest.mark.parametrize("index", CFD)
-def test_cfd_scene_keeps_the_slope_bound(index, fields):
+@pytest.mark.parametrize(("index", "deposition"), CFD)
+def test_cfd_scene_keeps_the_slope_bound(index, deposition, fields):
     assert scene_spec(SEED, index, len(FIELDS)).wind == "cfd"
-    check(index, fields)
-
-
-@pytest.mark.parametrize("index", FLUX_CALM)
-def test_flux_scene_keeps_the_slope_bound(index):
-    assert scene_spec(SEED, index, len(FIELDS)).wind == "calm"
-    check_flux(index, [])
-
-
-@pytest.mark.cfd
-@pytest.mark.parametrize("index", FLUX_CFD)
-def test_flux_cfd_scene_keeps_the_slope_bound(index, fields):
-    assert scene_spec(SEED, index, len(FIELDS)).wind == "cfd"
-    check_flux(index, fields)
+    check(index, deposition, fields)
