@@ -38,7 +38,7 @@ nb::tuple meshToNumpy(MeshData&& m) {
 void bindMeasures(nb::class_<Scene>& scene) {
   scene
       .def("snow_volume", &Scene::snowVolume, nb::call_guard<nb::gil_scoped_release>(),
-           "Snow-only volume [m^3] (levelSetVolume of union snow minus union solid).")
+           "Snow-only volume [m^3]: the ramp Heaviside summed over union snow less union solid.")
       .def(
           "depth_raster",
           [](const Scene& s, std::array<double, 2> o, double spacing, int nx, int ny) {

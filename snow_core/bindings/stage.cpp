@@ -80,7 +80,7 @@ void bindStats(nb::module_& m) {
        "below 1e-3 of a minimum slide package");
   stat("inFlight", &S::inFlight, "volume in flight at the end (0: a stage ends when all settled)");
   stat("sliding", &S::sliding, "volume of slide packages at the end (0 likewise)");
-  stat("levelSet", &S::levelSet, "measured change of the snow-only volume (levelSetVolume)");
+  stat("levelSet", &S::levelSet, "measured change of the snow-only volume (snow_volume)");
   stat("packages", &S::packages, "packages emitted (source and entrained)");
   stat("slidePackages", &S::slidePackages, "slide packages the rests went out as");
   stat("collisions", &S::collisions, "valid collisions (deposits)");

@@ -1,7 +1,6 @@
 // Measures of a scene: snow-only grid, meshes, volume, depth raster, slope, samples, checks.
 #include <openvdb/tools/Composite.h>
 #include <openvdb/tools/Diagnostics.h>
-#include <openvdb/tools/LevelSetMeasure.h>
 #include <openvdb/tools/MeshToVolume.h>
 #include <openvdb/tools/VolumeToMesh.h>
 #include <tbb/blocked_range.h>
@@ -84,12 +83,32 @@ MeshData Scene::meshSurface(double voxelSize, double adaptivity) const {
 }
 
 double Scene::snowVolume() const {
-  // Snow (snow union solid) contains its solid, so snow-only = vol(U snow) - vol(U solid).
-  // The level set of the difference is |phi| where there is no snow: it touches zero on the
-  // bare solid, which levelSetVolume's smeared delta would count as volume.
+  // Snow (snow union solid) contains its solid, so snow-only = vol(U snow) - vol(U solid),
+  // summed voxel by voxel with the one-voxel ramp Heaviside H(phi) = clamp(1/2 - phi/dx, 0, 1)
+  // the deposits' gains are measured with: exact for a plane at any offset, and local.
+  // OpenVDB's levelSetVolume integrates x . n over the whole surface instead, so a small error
+  // in the area of a face far from the origin (a ground slab's sides) is a large one in volume.
   FloatGrid::Ptr s = unionOf(true), d = unionOf(false);
   if (!s) return 0.0;
-  return openvdb::tools::levelSetVolume(*s) - openvdb::tools::levelSetVolume(*d);
+  const double dx = dx_;
+  auto h = [dx](float phi) { return std::clamp(0.5 - double(phi) / dx, 0.0, 1.0); };
+  FloatGrid::ConstAccessor da = d->getConstAccessor();
+  double v = 0.0;
+  // Every voxel and tile of the snow: where the snow is outside, so is the solid it holds.
+  for (auto it = s->cbeginValueAll(); it; ++it) {
+    const double hs = h(*it);
+    if (hs == 0.0) continue;
+    if (it.isVoxelValue()) {
+      v += hs - h(da.getValue(it.getCoord()));
+      continue;
+    }
+    const openvdb::CoordBBox box = it.getBoundingBox();
+    if (da.getValue(box.min()) <= -d->background() && da.getValueDepth(box.min()) >= 0 &&
+        int(da.getValueDepth(box.min())) <= int(it.getDepth()))
+      continue;  // the solid holds the whole tile too (a tile at least as large)
+    for (auto c = box.begin(); c; ++c) v += hs - h(da.getValue(*c));
+  }
+  return v * dx * dx * dx;
 }
 
 std::vector<double> Scene::depthRaster(double ox, double oy, double spacing, int nx, int ny) const {

@@ -52,9 +52,9 @@ def test_still_air_run_writes_every_output(case_factory):
 
 
 def test_measured_snow_volume_matches_deposited(case_factory):
-    # Each stage adds 0.05 m = 3.3 voxels, so both measures resolve the layer: measured
-    # levelSet / deposited 1.027-1.034, raster 0.977. At 1.7 voxels a stage (STILL_AIR's
-    # voxel) levelSetVolume reads 3-7 % high and the raster 8 % low: a resolution limit.
+    # The level set's snow volume is summed with the ramp Heaviside the deposits' gains are
+    # measured with, so it holds what was deposited to the ledger's 1e-3. The depth raster
+    # (column lengths, 0.05 m = 3.3 voxels a stage) misses the walls' snow: within 5 %.
     resolved = {
         "levelSet.voxelSize": 0.015,
         "packages.radius": 0.045,
@@ -63,7 +63,7 @@ def test_measured_snow_volume_matches_deposited(case_factory):
     case = case_factory("overhang", **{**STILL_AIR, **resolved})
     stages = run_case(case, show_progress=False)["stages"]
     for entry in stages:
-        assert entry["volume"]["levelSet"] == pytest.approx(entry["volume"]["deposited"], rel=0.05)
+        assert entry["volume"]["levelSet"] == pytest.approx(entry["volume"]["deposited"], rel=1e-3)
     depth = pv.read(case / "snow" / "stage_0002" / "depth.vti")
     total = sum(s["volume"]["deposited"] for s in stages)
     raster = depth.point_data["depth"].sum() * depth.spacing[0] * depth.spacing[1]

@@ -77,8 +77,8 @@ def test_erode_uniform_depth_removes_depth_times_area(tmp_path):
     reach = 0.1
     area = (2 * half) ** 2 + 4 * (2 * half) * reach + np.pi * reach**2
     assert result["volume"] == pytest.approx(d * area, rel=0.05)
-    # The grid measure agrees with OpenVDB's levelSetVolume of the snow-only material.
-    assert before - scene.snow_volume() == pytest.approx(result["volume"], rel=0.04)
+    # The erosion's grid measure is the scene's: the same ramp Heaviside on the same voxels.
+    assert before - scene.snow_volume() == pytest.approx(result["volume"], rel=1e-6)
     centre = slice(15, 35)  # |x|, |y| < 0.2 m
     drop = before_depth[centre, centre] - after_depth[centre, centre]
     np.testing.assert_allclose(drop, d, atol=0.02 * d)  # flat: exactly d, 2 % tolerance
@@ -150,8 +150,8 @@ def test_reentrained_packages_close_the_bookkeeping(tmp_path):
     assert stats.eroded == pytest.approx(result["volume"], rel=1e-12)
     assert closes(stats) < 1e-9
     assert stats.deposited > 0.0 and stats.packages == len(p.entrain_volumes)
-    # levelSetVolume against the deposits' grid measure: loose (the erosion cliff rims)
-    assert scene.snow_volume() - before == pytest.approx(stats.deposited, rel=0.15)
+    # The level set holds what the deposits booked (the same ramp Heaviside), to the ledger's 1e-3.
+    assert scene.snow_volume() - before == pytest.approx(stats.deposited, rel=1e-3)
     with pytest.raises(ValueError, match="same length"):
         p.entrain_volumes = p.entrain_volumes[:-1]
         scene.run_stage(wind, p)

@@ -1,5 +1,5 @@
-"""The core's two volume measures on analytic snow layers: ``snow_volume`` (OpenVDB's
-levelSetVolume of the snows' union minus the solids') and the column depth of
+"""The core's two volume measures on analytic snow layers: ``snow_volume`` (the one-voxel
+ramp Heaviside summed over the snows' union less the solids') and the column depth of
 ``depth_raster``, against the exact volume of flat layers of 0.5-4 voxels and a spherical
 shell. A layer is made exactly: the snow grid of a scene whose solid is the layer's top is
 loaded into a scene whose solid is its bottom."""
@@ -24,19 +24,21 @@ def layered(tmp_path, bottom, top, name="ground"):
     return scene
 
 
+@pytest.mark.parametrize("offset", [0.0, 20.0])
 @pytest.mark.parametrize("voxels", [0.5, 1.0, 2.0, 4.0])
-def test_flat_layer_volume_and_depth(tmp_path, voxels):
-    # A 1 m square slab under a layer `voxels` thick: the volume is area x thickness, and the
-    # depth raster reads the thickness everywhere over the slab. The layer's sides are walls of
-    # the layer's own thickness, measured like its top, so the slab's area is exact too.
+def test_flat_layer_volume_and_depth(tmp_path, voxels, offset):
+    # A 1 m square slab under a layer `voxels` thick, at the origin and 20 m from it (a
+    # surface integral of x . n would weigh the far slab's faces by 20 m): the volume is area x
+    # thickness. The ramp Heaviside is exact for a plane; only the layer's vertical rim, where
+    # the distance to a convex edge is not planar, may differ, by at most half a voxel's
+    # cross-section per metre of rim (its affected voxels lie within a voxel of the edge).
     t = voxels * VOXEL
-    slab, layer = box((-0.5, -0.5, -0.2), (0.5, 0.5, 0.0)), box((-0.5, -0.5, -0.2), (0.5, 0.5, t))
-    scene = layered(tmp_path, slab, layer)
-    # Volume within 1 % from 2 voxels on, 3 % below (the accuracy the deposition is held to;
-    # measured +2.3 % at half a voxel, where levelSetVolume's smeared delta is as wide as
-    # the layer).
-    assert scene.snow_volume() == pytest.approx(1.0 * t, rel=0.01 if voxels >= 2 else 0.03)
-    depth = np.asarray(scene.depth_raster((-0.4, -0.4), 0.01, 81, 81))
+    lo, hi = (offset - 0.5, -0.5, -0.2), (offset + 0.5, 0.5, 0.0)
+    scene = layered(tmp_path, box(lo, hi), box(lo, (hi[0], hi[1], t)))
+    rim = 4.0 * 0.5 * VOXEL**2
+    assert abs(scene.snow_volume() - 1.0 * t) <= rim
+    # The depth raster reads the thickness everywhere over the slab, within 1 %.
+    depth = np.asarray(scene.depth_raster((offset - 0.4, -0.4), 0.01, 81, 81))
     assert depth.mean() == pytest.approx(t, rel=0.01)
     assert depth.min() > 0.9 * t  # a cover everywhere, however thin
 

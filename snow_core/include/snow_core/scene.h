@@ -60,6 +60,8 @@ class Scene {
 
   MeshData meshSnow(double adaptivity) const;
   MeshData meshSurface(double voxelSize, double adaptivity) const;
+  /// Snow-only volume [m^3]: the voxels of the union of snows less those of the union of
+  /// solids, each weighted by the one-voxel ramp Heaviside the deposits are measured with.
   double snowVolume() const;
   std::vector<double> depthRaster(double ox, double oy, double spacing, int nx, int ny) const;
   /// 99th area-weighted percentile of the snow-only surface's slope [deg] over its free

@@ -74,7 +74,7 @@ struct StageParams {
 struct StageStats {
   double emitted = 0, deposited = 0, left = 0, discarded = 0, inFlight = 0, sliding = 0;
   double eroded = 0;    ///< volume of the entrained packages (StageParams::entrainVolumes)
-  double levelSet = 0;  ///< measured change of the snow-only volume (levelSetVolume)
+  double levelSet = 0;  ///< measured change of the snow-only volume (Scene::snowVolume)
   uint64_t packages = 0, slidePackages = 0, collisions = 0, updates = 0;
   uint64_t unstable = 0, cancelled = 0, released = 0, discardedPackages = 0;
   /// Discards at the flight or slide step limits (maxFlightSteps, maxSlideSteps).
