@@ -33,6 +33,7 @@ from coupler.wind.turbulence import TURBULENCE_MODELS
 SOLVERS = ("simpleFoam", "pisoFoam", "none")
 DEPOSITION_LAWS = ("threshold", "tominaga")
 DEPOSITIONS = ("flux", "package")
+MAX_TARGET_ERROR = 0.5  # snowfall.targetError's bound, and a stage's
 
 
 def key(name: str, default: Any, check: Any, unit: str = "", help: str = "") -> Any:
@@ -206,10 +207,11 @@ class Snowfall:
     target_error: float = key(
         "targetError",
         0.05,
-        Real(0.0, 0.5),
+        Real(0.0, MAX_TARGET_ERROR),
         "",
-        "flux deposition: relative standard error of the depth over 1 m cells a stage aims at "
-        "(more packages after its first sub-step, up to packages.maxCount); 0: packages.count",
+        "flux deposition: relative standard error of the final depth over 1 m cells (each of S "
+        "stages aims at it × √S, tracing more packages after its first sub-step, up to "
+        "packages.maxCount); 0: packages.count",
     )
     wind_schedule: tuple[WindStage, ...] = field(
         default=(),

@@ -10,6 +10,7 @@ Usage::
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,8 @@ import snow_core
 from coupler.case.checks import check_object_scale
 from coupler.case.layout import PROPERTIES_FILE, TRI_SURFACE_DIR
 from coupler.case.surfaces import load_closed_surface
-from coupler.config import SnowProperties, Wind
+from coupler.config import Snowfall, SnowProperties, Wind
+from coupler.config.schema import MAX_TARGET_ERROR
 from coupler.errors import RunError
 from coupler.output.files import surface_mesh
 from coupler.wind.sample import SampledWind
@@ -138,9 +140,16 @@ def stage_params(props: SnowProperties, stage: int, domain: Box) -> snow_core.St
     params.batches = p.batches
     params.kernel_radius = p.kernel_radius
     params.sub_steps = p.sub_steps
-    params.target_error = props.snowfall.target_error
+    params.target_error = stage_target(props.snowfall)
     params.error_cell = ERROR_CELL
     return params
+
+
+def stage_target(snowfall: Snowfall) -> float:
+    """The relative error each stage is traced to so that the final depth reaches
+    ``snowfall.targetError``: the stages' deposits are independent and add in quadrature, so
+    S stages of equal snowfall at e each leave e / sqrt(S). At most the key's own bound."""
+    return min(snowfall.target_error * math.sqrt(snowfall.stages), MAX_TARGET_ERROR)
 
 
 def core_wind(wind: Wind, sampled: SampledWind | None) -> snow_core.Wind:

@@ -59,7 +59,8 @@ class ErrorRecord:
     cells: int  # the snow-covered cells of that median
     cell: float  # [m] their side
     batches: int  # independent package batches the error comes from
-    target: float  # snowfall.targetError (0: none)
+    target: float  # snowfall.targetError (0: none), the final depth's
+    stageTarget: float  # what this stage was traced to: target x sqrt(stages)
     packagesNeeded: int  # what the target needed where packages.maxCount capped it (else 0)
     subSteps: int  # level-set growths of the stage
 

@@ -38,6 +38,7 @@ from coupler.loop.core import (
     run_domain,
     source_box,
     stage_params,
+    stage_target,
 )
 from coupler.loop.erosion import erode
 from coupler.loop.pieces import PiecePlanner, piece_stream, surface_change
@@ -332,6 +333,7 @@ def error_record(cores: list[snow_core.StageStats], props: SnowProperties) -> Er
         cell=ERROR_CELL,
         batches=props.packages.batches,
         target=props.snowfall.target_error,
+        stageTarget=stage_target(props.snowfall),
         packagesNeeded=max(c.packagesNeeded for c in cores),
         subSteps=sum(c.subSteps for c in cores),
     )
@@ -371,8 +373,8 @@ def summary_line(record: StageRecord) -> str:
         )
         if error.packagesNeeded:
             scour += (
-                f"the target {error.target:.1%} needed {error.packagesNeeded} packages, "
-                "capped at packages.maxCount; "
+                f"the stage's target {error.stageTarget:.1%} needed {error.packagesNeeded} "
+                "packages, capped at packages.maxCount; "
             )
     return (
         f"stage {record.stage}: emitted {v.emitted:.4g} m³, deposited {v.deposited:.4g}, "

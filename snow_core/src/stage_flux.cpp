@@ -33,7 +33,7 @@ void StageRunner::runFlux() {
       advance(batch);
       report(false);
     }
-    if (round == 0 && p_.targetError > 0.0) adaptPackageCount();
+    if (round + 1 < steps && p_.targetError > 0.0) adaptPackageCount();
     flux_->update(round < closing);
     report(false);
     if (emitted_ < nEmit_ + nEntrain_ || !queue_.empty() || round == closing) continue;
@@ -46,7 +46,9 @@ void StageRunner::runFlux() {
 
 void StageRunner::adaptPackageCount() {
   // The first sub-step is the pilot: its deposit's relative error e1 with n1 packages says how
-  // many the stage needs, N = n1 (e1 / target)^2, as the error falls with 1/sqrt(N).
+  // many the stage needs, N = n1 (e1 / target)^2, as the error falls with 1/sqrt(N). Each
+  // later share but the last measures again with all the packages so far and may add more:
+  // the pilot's few packages a cell read the error low (on houses, 0.103 reached for 0.087).
   if (emitted_ == 0 || emitted_ > nEmit_) return;  // no pilot, or entrained packages are out
   uint64_t cells = 0;
   const double e1 = relativeError(cells);
@@ -55,8 +57,20 @@ void StageRunner::adaptPackageCount() {
   if (need > double(p_.maxPackages)) st_.packagesNeeded = uint64_t(std::min(need, 1e15));
   const uint64_t total = uint64_t(std::clamp(need, double(nEmit_), double(p_.maxPackages)));
   if (total <= nEmit_) return;
-  pkgVolume_ = (p_.volume - pkgVolume_ * double(emitted_)) / double(total - emitted_);
+  pkgVolume_ = (p_.volume - snowfallOut_) / double(total - emitted_);
   nEmit_ = total;
+}
+
+uint64_t StageRunner::pilotFloor() const {
+  // A cell the pilot reaches with a few packages, all of one batch, reads a relative error of
+  // exactly 1 whatever the convergence, and the stage would ask for (1 / target)^2 times the
+  // pilot. So the pilot brings at least kPilotPerCell packages to every errorCell cell of the
+  // source: enough that each of its batches puts some in most cells.
+  constexpr double kPilotPerCell = 16.0;
+  const double area = vec(p_.sourceU).cross(vec(p_.sourceV)).length();
+  const double cells = area / (p_.errorCell * p_.errorCell);
+  const double floor = std::ceil(kPilotPerCell * cells) * double(p_.subSteps);
+  return uint64_t(std::min(floor, double(p_.maxPackages)));
 }
 
 double StageRunner::relativeError(uint64_t& cells) const {

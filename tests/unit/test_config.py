@@ -6,6 +6,7 @@ import pytest
 from foamlib import FoamFile
 
 from coupler.config import (
+    Snowfall,
     SnowProperties,
     SnowPropertiesError,
     load_properties,
@@ -164,3 +165,13 @@ def test_docs_key_table_is_generated_from_the_key_definitions():
     paths = [row[0] for row in rows()]
     assert "wind.remeshTolerance" in paths and "objects.NAME.surface" in paths
     assert len(paths) == len(set(paths))
+
+
+def test_stage_target_splits_the_final_error_over_the_stages():
+    # Independent stages add in quadrature: S stages at e each leave e / sqrt(S) on the depth.
+    from coupler.loop.core import stage_target
+
+    assert stage_target(Snowfall(target_error=0.05, stages=3)) == pytest.approx(0.05 * 3**0.5)
+    assert stage_target(Snowfall(target_error=0.05, stages=1)) == 0.05
+    assert stage_target(Snowfall(target_error=0.4, stages=4)) == 0.5  # the key's own bound
+    assert stage_target(Snowfall(target_error=0.0, stages=3)) == 0.0

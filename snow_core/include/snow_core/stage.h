@@ -83,6 +83,9 @@ class StageRunner {
   void advance(const std::vector<uint32_t>& batch);
   void runPackages();
   void runFlux();
+  /// Flux with a target error: the fewest packages a stage traces, so that its pilot sub-step
+  /// can measure the error it has.
+  uint64_t pilotFloor() const;
   void adaptPackageCount();
   double relativeError(uint64_t& cells) const;
   void resolve(Package& pk, Event& ev);
@@ -98,7 +101,8 @@ class StageRunner {
   double vMin_ = 0;
   std::vector<std::array<double, 2>> spawnOffset_;  // random shift of each batch's sequence
   int batches_ = 1;
-  double pkgVolume_ = 0;  // volume of a source package
+  double pkgVolume_ = 0;    // volume of a source package
+  double snowfallOut_ = 0;  // snowfall volume emitted so far (a target error resizes packages)
   uint64_t nEmit_ = 0, nEntrain_ = 0, emitted_ = 0, done_ = 0;
   std::vector<Package> pk_;
   std::deque<uint32_t> queue_;  // slide packages waiting for a batch
