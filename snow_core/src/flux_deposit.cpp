@@ -152,27 +152,52 @@ std::vector<double> chunkWeights(const Spreader& sp, const FloatGrid& own,
   return norms;
 }
 
-/// Thickness [m] per voxel of object @a o from its sources, each scaled by @a share (all 1
-/// when empty), summed in source order. @a norms gets each source's interface norm, 0 for a
-/// stray (too little interface of its object in reach: h = V W / norm is unbounded as norm
-/// goes to 0, so it is packed instead); the volume laid is added to @a spread.
+/// Each source's share of its volume that keeps every voxel within @a cap [m], for sources
+/// [c0, c1) with their kernel lists: with H_c the thickest voxel of source c's footprint in
+/// the uncapped layer @a first, s_c = min(1, cap / H_c), so that at any voxel t,
+/// sum_c s_c h_ct <= cap sum_c h_ct / h_t = cap. Strays (norm under the floor) keep 1.
+void chunkShares(const Spreader& sp, const DoubleGrid& first, double cap,
+                 const std::vector<double>& chunk, size_t c0, size_t c1,
+                 const std::vector<std::vector<Weighted>>& lists, std::vector<double>& share) {
+  tbb::parallel_for(tbb::blocked_range<size_t>(c0, c1, 64),
+                    [&](const tbb::blocked_range<size_t>& r) {
+                      DoubleGrid::ConstAccessor h = first.getConstAccessor();
+                      for (size_t i = r.begin(); i < r.end(); ++i) {
+                        if (!(chunk[i - c0] >= sp.minNorm)) continue;  // a stray
+                        double top = 0.0;
+                        for (const Weighted& t : lists[i - c0])
+                          top = std::max(top, h.getValue(t.ijk));
+                        if (top > cap) share[i] = cap / top;
+                      }
+                    });
+}
+
+/// Thickness [m] per voxel of object @a o from its sources, summed in source order. With
+/// @a first (the same sources' uncapped layer), each source is scaled by its share within
+/// @a cap (chunkShares), which goes to @a share (left empty without). @a norms gets each
+/// source's interface norm, 0 for a stray (too little interface of its object in reach:
+/// h = V W / norm is unbounded as norm goes to 0, so it is packed instead); the volume laid
+/// is added to @a spread. The kernel lists are computed chunk by chunk and dropped: a
+/// sub-step's lists of all sources would not fit in memory.
 DoubleGrid::Ptr layObject(const Spreader& sp, const FloatGrid& own,
-                          const std::vector<FluxAccumulator::Source>& src,
-                          const std::vector<double>& share, std::vector<double>& norms,
+                          const std::vector<FluxAccumulator::Source>& src, const DoubleGrid* first,
+                          double cap, std::vector<double>& share, std::vector<double>& norms,
                           double& spread) {
   DoubleGrid::Ptr thick = DoubleGrid::create(0.0);
   DoubleGrid::Accessor hacc = thick->getAccessor();
   const size_t n = src.size();
   norms.assign(n, 0.0);
+  share.assign(first ? n : 0, 1.0);
   std::vector<std::vector<Weighted>> lists;
   for (size_t c0 = 0; c0 < n; c0 += kChunk) {
     const size_t c1 = std::min(n, c0 + kChunk);
     const std::vector<double> chunk = chunkWeights(sp, own, src, c0, c1, lists);
+    if (first) chunkShares(sp, *first, cap, chunk, c0, c1, lists, share);
     for (size_t i = c0; i < c1; ++i) {
       const double norm = chunk[i - c0];
       if (!(norm >= sp.minNorm)) continue;
       norms[i] = norm;
-      const double v = src[i].volume * (share.empty() ? 1.0 : share[i]);
+      const double v = src[i].volume * (first ? share[i] : 1.0);
       const double k = v / norm;
       for (const Weighted& t : lists[i - c0])
         hacc.setValueOn(t.ijk, hacc.getValue(t.ijk) + k * t.weight);
@@ -182,50 +207,22 @@ DoubleGrid::Ptr layObject(const Spreader& sp, const FloatGrid& own,
   return thick;
 }
 
-/// Each source's share of its volume that keeps every voxel within @a cap [m]: with H_c the
-/// thickest voxel of source c's footprint in @a thick, s_c = min(1, cap / H_c), so that at any
-/// voxel t, sum_c s_c h_ct <= cap sum_c h_ct / h_t = cap. The weights are computed again
-/// rather than kept: a sub-step's lists of all sources would not fit in memory.
-std::vector<double> cappedShares(const Spreader& sp, const FloatGrid& own,
-                                 const std::vector<FluxAccumulator::Source>& src,
-                                 const std::vector<double>& norms, const DoubleGrid& thick,
-                                 double cap) {
-  std::vector<double> share(src.size(), 1.0);
-  std::vector<std::vector<Weighted>> lists;
-  for (size_t c0 = 0; c0 < src.size(); c0 += kChunk) {
-    const size_t c1 = std::min(src.size(), c0 + kChunk);
-    chunkWeights(sp, own, src, c0, c1, lists);
-    tbb::parallel_for(tbb::blocked_range<size_t>(c0, c1, 64),
-                      [&](const tbb::blocked_range<size_t>& r) {
-                        DoubleGrid::ConstAccessor h = thick.getConstAccessor();
-                        for (size_t i = r.begin(); i < r.end(); ++i) {
-                          if (norms[i] == 0.0) continue;  // a stray
-                          double top = 0.0;
-                          for (const Weighted& t : lists[i - c0])
-                            top = std::max(top, h.getValue(t.ijk));
-                          if (top > cap) share[i] = cap / top;
-                        }
-                      });
-  }
-  return share;
-}
-
 /// The layer of object @a o from its sources: spread, and where a voxel would grow by more
-/// than FluxSettings::thicknessCap, every source reaching it is scaled back (cappedShares) and
+/// than FluxSettings::thicknessCap, every source reaching it is scaled back (chunkShares) and
 /// the rest of its volume is piled where it settled.
 DoubleGrid::Ptr spreadObject(const Spreader& sp, const FloatGrid& own,
                              const std::vector<FluxAccumulator::Source>& src, FluxLayer& out) {
   std::vector<double> norms, share;
   double spread = out.spread;  // summed on in source order, as for one object
-  DoubleGrid::Ptr thick = layObject(sp, own, src, share, norms, spread);
+  DoubleGrid::Ptr thick = layObject(sp, own, src, nullptr, 0.0, share, norms, spread);
   const double cap = sp.s.thicknessCap;
   double top = 0.0;
   if (cap > 0.0)
     for (auto it = thick->cbeginValueOn(); it; ++it) top = std::max(top, *it);
   if (top > cap) {
-    share = cappedShares(sp, own, src, norms, *thick, cap);
+    const DoubleGrid::Ptr first = thick;
     spread = out.spread;
-    thick = layObject(sp, own, src, share, norms, spread);
+    thick = layObject(sp, own, src, first.get(), cap, share, norms, spread);
   }
   out.spread = spread;
   for (size_t i = 0; i < src.size(); ++i) {
