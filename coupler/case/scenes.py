@@ -116,7 +116,8 @@ def houses_scene() -> Scene:
                 stages=3,
                 source=Source((-40, -12, 6), (40, 0, 0), (0, 24, 0)),
             ),
-            packages=Packages(radius=0.1, min_slide_radius=0.05),
+            # Light packages grown as a layer: a snow cover, with its error (docs/deposition.md).
+            packages=Packages(radius=0.1, min_slide_radius=0.05, deposition="flux", sub_steps=3),
             level_set=LevelSet(voxel_size=0.05, half_width=3),
             objects={
                 "ground": SnowObject("ground.stl", 0.8),
