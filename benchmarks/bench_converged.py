@@ -3,7 +3,7 @@ answer, and whether the error it reports says so.
 
 The wind of `houses` is solved once (one run through the stage loop, as shipped); its stages
 then run in the core for ten seeds with that wind (a shipped run reuses it too: the snow moves
-less than ``wind.remeshTolerance``). Measured, with the issue's targets:
+less than ``wind.remeshTolerance``). Measured, with the targets:
 
 - open ground upwind of the houses (x -14..-9 m, |y| < 10 m): bare raster points (<= 2 %) and
   the coefficient of variation of 1 m block means (<= 5 %), each seed;
