@@ -248,7 +248,9 @@ def test_a_million_packages_in_one_stage():
     assert stats.packages >= 1_000_000
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=list(HealthCheck))
+# Derandomized: the same six scenes every run, so a run that fails can be run again (one
+# random draw once grew the test process past the machine's 24 GiB; not reproduced yet).
+@settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 @given(
     temperature=st.floats(-40.0, 0.0),
     smoothness=st.floats(0.0, 1.0),
