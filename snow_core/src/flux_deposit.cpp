@@ -26,8 +26,6 @@ constexpr size_t kChunk = 8192;
 
 Vec3d centre(const Coord& c, double dx) { return Vec3d(c.x(), c.y(), c.z()) * dx; }
 
-/// One-voxel linear-ramp Heaviside, exact for a plane (the per-package deposits' measure).
-double heaviside(double phi, double dx) { return std::clamp(0.5 - phi / dx, 0.0, 1.0); }
 }  // namespace
 
 FluxAccumulator::FluxAccumulator(size_t objects, double voxelSize)
@@ -349,7 +347,7 @@ FluxGrowth growLayer(const std::vector<FloatGrid*>& snow,
   auto unionVolume = [&]() {
     UnionField uni(grids, dx);
     double v = 0.0;
-    for (const Coord& c : layer.region) v += heaviside(uni.voxel(c), dx);
+    for (const Coord& c : layer.region) v += rampHeaviside(uni.voxel(c), dx);
     return v * dx * dx * dx;
   };
   const double before = unionVolume();

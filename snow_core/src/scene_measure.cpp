@@ -91,7 +91,7 @@ double Scene::snowVolume() const {
   FloatGrid::Ptr s = unionOf(true), d = unionOf(false);
   if (!s) return 0.0;
   const double dx = dx_;
-  auto h = [dx](float phi) { return std::clamp(0.5 - double(phi) / dx, 0.0, 1.0); };
+  auto h = [dx](float phi) { return rampHeaviside(double(phi), dx); };
   FloatGrid::ConstAccessor da = d->getConstAccessor();
   double v = 0.0;
   // Every voxel and tile of the snow: where the snow is outside, so is the solid it holds.

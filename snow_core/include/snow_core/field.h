@@ -8,6 +8,7 @@
 
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -16,6 +17,10 @@ namespace snow {
 using openvdb::Coord;
 using openvdb::FloatGrid;
 using Vec3d = openvdb::math::Vec3d;
+
+/// One-voxel linear-ramp Heaviside of a level set value: exact for a plane at any offset. The
+/// measure every snow volume and deposit gain is summed with.
+inline double rampHeaviside(double phi, double dx) { return std::clamp(0.5 - phi / dx, 0.0, 1.0); }
 
 /// Hash of a voxel coordinate, for unordered containers of voxels.
 struct CoordHash {
