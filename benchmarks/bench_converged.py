@@ -18,6 +18,7 @@ less than ``wind.remeshTolerance``). Measured, with the targets:
 
     python -m benchmarks.bench_converged [--quick] [--seeds 10] [--package-seeds 4]
     python -m benchmarks.bench_converged --measure CASE   # one finished houses case's figures
+    python -m benchmarks.bench_converged --keep DIR       # keep the cases (DIR/houses: render it)
 
 Writes benchmarks/results/converged[_quick].json.
 """
@@ -49,11 +50,13 @@ from coupler.loop.stages import run_case
 from coupler.output.depth_error import batch_depths
 from coupler.output.stage import depth_raster
 from coupler.wind.sample import SampledWind, read_wind_vti
+from tests.helpers.edges import rise_width
 from tests.helpers.meshes import box
 
 OPEN_GROUND = ((-14.0, -10.0), (-9.0, 10.0))  # x, y of the open ground upwind of the houses
 BAND = 2.0  # [m] windward and lee bands of a house
 BARE = 1e-4  # [m] a raster point with less snow is bare
+PLATEAU = (0.15, 0.45)  # [m] x of the shadow edge scene's plateau, inside the source
 FLUX = {"packages.deposition": "flux"}  # what the seeds run (the scenes may ship `package`)
 
 
@@ -103,19 +106,53 @@ class Raster:
         return d.reshape(nx, per, ny, per).mean(axis=(1, 3))
 
 
-def open_ground(r: Raster) -> dict[str, float]:
-    """Bare points and the 1 m block CV on the open ground upwind of the houses."""
+def ground_blocks(r: Raster) -> np.ndarray:
+    """Mean depth of the 1 m blocks of the open ground upwind of the houses, (x, y)."""
     (x0, y0), (x1, y1) = OPEN_GROUND
     d = r.window((x0, x1), (y0, y1))
     per = int(round(1.0 / r.spacing))
     nx, ny = (n // per for n in d.shape)
-    blocks = d[: nx * per, : ny * per].reshape(nx, per, ny, per).mean(axis=(1, 3))
+    return d[: nx * per, : ny * per].reshape(nx, per, ny, per).mean(axis=(1, 3))
+
+
+def open_ground(r: Raster) -> dict[str, Any]:
+    """Bare points and the 1 m block CV on the open ground upwind of the houses. The deposit
+    has a trend across the strip (less snow towards the houses), which no package count
+    removes; ``blockCVDetrended`` is the CV of the blocks less their row and column means."""
+    (x0, y0), (x1, y1) = OPEN_GROUND
+    d = r.window((x0, x1), (y0, y1))
+    blocks = ground_blocks(r)
+    rest = blocks - blocks.mean(axis=1, keepdims=True) - blocks.mean(axis=0, keepdims=True)
+    rest += blocks.mean()
     return {
         "bare": float((d < BARE).mean()),
         "blockCV": float(blocks.std() / blocks.mean()),
+        "blockCVDetrended": float(rest.std() / blocks.mean()),
+        "rowMeans": [round(float(v), 4) for v in blocks.mean(axis=1)],
         "mean": float(d.mean()),
         "blocks": int(blocks.size),
     }
+
+
+def block_seed_spread(runs: list[SeedRun]) -> dict[str, float]:
+    """The open ground's 1 m blocks over the seeds: the median of each block's standard
+    deviation over the seeds / its mean (the noise a single run carries at 1 m), and the
+    blocks' CV of the seeds' mean depth (what is left of the trend and the noise)."""
+    blocks = np.array([ground_blocks(r.raster) for r in runs])
+    mean, std = blocks.mean(axis=0), blocks.std(axis=0, ddof=1)
+    return {
+        "seedCVMedian": float(np.median(std / mean)),
+        "meanBlockCV": float(mean.std() / mean.mean()),
+    }
+
+
+def cell_noise(runs: list[SeedRun]) -> float:
+    """Median over snow-covered 1 m cells of the standard deviation of the cell's depth over
+    the seeds / its mean: one run's error against its method's many-seed mean."""
+    cells = np.array([r.raster.cells() for r in runs])
+    mean, std = cells.mean(axis=0), cells.std(axis=0, ddof=1)
+    covered = mean > 0.1 * mean.mean()
+    return float(np.median(std[covered] / mean[covered]))
 
 
 def house_bands(r: Raster) -> list[dict[str, float]]:
@@ -260,36 +297,18 @@ def edge_width(method: str, voxel: float, kernel_radius: float, seeds: int) -> d
         # The depth along x, averaged over |y| < 0.4 m.
         profile = np.asarray(scene.depth_raster((x0, -0.4), step, nx, ny)).mean(axis=1)
         depth += profile
-        widths.append(rise_width(profile, step, x0))
+        widths.append(rise_width(profile, step, x0, PLATEAU))
     mean = depth / seeds
     x = x0 + step * np.arange(nx)
     return {
         "method": method,
-        "width": rise_width(mean, step, x0),
+        "width": rise_width(mean, step, x0, PLATEAU),
         "widthEachSeed": widths,
         "bound": (kernel_radius + 2) * voxel,
         "voxel": voxel,
         "seconds": seconds / seeds,
         "profile": [[round(float(a), 4), float(b)] for a, b in zip(x, mean, strict=True)],
     }
-
-
-def rise_width(profile: np.ndarray, step: float, x0: float) -> float:
-    """Distance between where the depth first reaches 10 % and 90 % of its plateau (its mean
-    over 0.15 < x < 0.45 m), interpolated between raster points."""
-    x = x0 + step * np.arange(len(profile))
-    plateau = float(profile[(x > 0.15) & (x < 0.45)].mean())
-    if plateau <= 0:
-        return math.nan
-
-    def crossing(level: float) -> float:
-        i = int(np.argmax(profile >= level))
-        if i == 0:
-            return float(x[0])
-        a, b = profile[i - 1], profile[i]
-        return float(x[i - 1] + step * (level - a) / (b - a))
-
-    return crossing(0.9 * plateau) - crossing(0.1 * plateau)
 
 
 # -- the scenes -------------------------------------------------------------------------------
@@ -348,9 +367,16 @@ def houses(seeds: int, package_seeds: int, overrides: dict[str, Any], work: Path
         "openGround": {
             "bareMax": max(g["bare"] for g in grounds),
             "blockCVMax": max(g["blockCV"] for g in grounds),
+            "blockCVDetrendedMax": max(g["blockCVDetrended"] for g in grounds),
+            "overSeeds": block_seed_spread(flux),
+            "overSeedsPackage": block_seed_spread(package),
             "seeds": grounds,
             "package": [open_ground(r.raster) for r in package],
         },
+        # One run's 1 m-cell error against its own method's mean, and its cost: the
+        # per-package run would need (noise / flux noise)² × its time for the flux's error.
+        "cellNoise": cell_noise(flux),
+        "cellNoisePackage": cell_noise(package),
         "houses": per_house,
         "honesty": honesty(flux),
         "seconds": float(np.mean([r.seconds for r in flux])),
@@ -369,6 +395,7 @@ def main() -> None:
     ap.add_argument("--np", type=int, default=2, help="MPI ranks of the one wind solve")
     ap.add_argument("--only", help="comma-separated parts: houses,flat,sphere,edge")
     ap.add_argument("--measure", type=Path, help="print the figures of a finished houses case")
+    ap.add_argument("--keep", type=Path, help="run in this folder and keep it (else a temp one)")
     args = ap.parse_args()
     if args.measure:
         print(json.dumps(measure_case(args.measure), indent=1))
@@ -377,7 +404,8 @@ def main() -> None:
     seeds = args.seeds or (5 if args.quick else 10)
     short = {"snowfall.stages": 1} if args.quick else {}
     out: dict[str, Any] = {"seeds": seeds, "load": os.getloadavg()}
-    work = Path(tempfile.mkdtemp(prefix="bench_converged_"))
+    work = args.keep or Path(tempfile.mkdtemp(prefix="bench_converged_"))
+    work.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     try:
         if "edge" in parts:
@@ -395,7 +423,8 @@ def main() -> None:
             )
             print("houses", json.dumps({k: v for k, v in out["houses"].items() if k != "shipped"}))
     finally:
-        shutil.rmtree(work, ignore_errors=True)
+        if not args.keep:
+            shutil.rmtree(work, ignore_errors=True)
     out["wall"] = round(time.perf_counter() - start, 1)
     out["loadAfter"] = os.getloadavg()
     if args.only:  # keep the other parts of an earlier run

@@ -108,7 +108,8 @@ CollisionTest testCollision(UnionField& field, const Vec3d& impact, const Vec3d&
   }
   const double x1 = radius;
   out.hMax = x1 * std::tan(out.thetaRad - s.thetaAorRad);
-  out.hVc = collisionHeightForVolume(volume, x1, smoothness);
+  out.hVc = s.layer ? std::numeric_limits<double>::infinity()
+                    : collisionHeightForVolume(volume, x1, smoothness);
   const double h = std::min(out.hMax, out.hVc);
   // Slide packages rest only where they can build at least minFraction of the height flat
   // ground would allow them; on steeper spots they keep sliding.

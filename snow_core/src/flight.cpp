@@ -28,6 +28,7 @@ PackageMover::PackageMover(const StageParams& p, const Wind& wind,
   flying_.thetaAorRad = sliding_.thetaAorRad = thetaAorDeg(p.temperature) * kPi / 180.0;
   flying_.gravity = sliding_.gravity = model_.gravity;
   sliding_.minFraction = p.slideDepositFraction;
+  flying_.layer = sliding_.layer = p.flux();
 }
 
 bool PackageMover::snap(UnionField& field, Vec3d& x) const {

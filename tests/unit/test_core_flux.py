@@ -1,10 +1,11 @@
 """The flux deposition of snow_core (flux_deposit.h) on numpy scenes: conservation, uniform
-layers, the slope bound, thread independence and the batches' error estimate."""
+layers, a sharp edge, the slope bound, thread independence and the batches' error estimate."""
 
 import numpy as np
 import pytest
 
 import snow_core as sc
+from tests.helpers.edges import rise_width
 from tests.helpers.meshes import box, icosphere
 from tests.helpers.volumes import closes
 
@@ -59,6 +60,29 @@ def test_flat_layer_is_uniform_and_holds_its_volume(voxels):
     assert d.mean() == pytest.approx(voxels * voxel, rel=0.02)
     assert (d > 0).mean() == 1.0  # a cover, not confetti
     assert stats.subSteps >= 4 and stats.growthPasses >= stats.subSteps
+
+
+def test_a_shadow_edge_is_no_wider_than_the_kernel_and_two_voxels():
+    # Windless, no lift: packages fall straight down from a source whose edge is x = 0, so
+    # the snow's own edge is a step there and all its width is the deposition's. The kernel
+    # (radius 2 voxels) alone gives a 10-90 % rise of about 0.9 R; the bound allows 2 voxels
+    # more for the landing on the layer's rim and the growth. A landing test sized by the
+    # light package's own volume cancelled most landings on a voxel's roughness and moved
+    # them a package radius away: 10-11 cm here.
+    voxel, radius = 0.02, 2.0
+    scene = sc.Scene(voxel_size=voxel, half_width=3)
+    scene.add_object("ground", *box((-1.0, -0.7, -0.2), (1.2, 0.7, 0.0)), 0.8)
+    p = flux_params(
+        0.04 * 0.8 * 1.2, (0.0, -0.6, 1.0), (0.8, 0, 0), (0, 1.2, 0), 40000,
+        radius=2 * voxel, temperature=-8.0, voxel=voxel,
+    )  # fmt: skip
+    p.lift_radius_max, p.kernel_radius, p.seed = 0.0, radius, 3
+    stats = scene.run_stage(CALM, p)
+    step, x0 = voxel / 4, -0.3
+    profile = np.asarray(scene.depth_raster((x0, -0.4), step, 160, 160)).mean(axis=1)
+    assert rise_width(profile, step, x0, (0.15, 0.45)) <= (radius + 2) * voxel
+    assert stats.cancelled == 0  # flat ground holds every landing
+    assert closes(stats) < 1e-3
 
 
 def test_flux_threads_do_not_change_results():

@@ -100,12 +100,18 @@ struct CollisionSettings {
   /// allow, min(h_vc, x1 tan(90 deg - theta_AOR)) (else they keep sliding); 0 for falling
   /// packages.
   double minFraction = 0.0;
+  /// The flux deposition: a package is a share of a layer, which may grow to the stable
+  /// shape's height x1 tan(theta_c - theta_AOR) whatever the package's own volume. Without
+  /// this, a light package's h_vc is so small that a voxel's roughness cancels most landings
+  /// on flat ground and scatters them by x1.
+  bool layer = false;
 };
 
 /// @brief Valid-collision test and deposit construction at @a impact with unit normal @a n.
 /// @details Valid when theta_c > theta_AOR and n.g < 0 (§3.5.1), a grid point lies within
 /// the radius x1, and eps <= f_c(0), where eps = max(0, phi(p) - d_p) over grid points p of
-/// the collision domain below the plane (d_p < 0) whose gradient faces n (eq. 3.24).
+/// the collision domain below the plane (d_p < 0) whose gradient faces n (eq. 3.24). The
+/// height is min(h_max, h_vc), h_max alone with CollisionSettings::layer.
 /// Reads the frozen union field only, so it can run in parallel.
 CollisionTest testCollision(UnionField& field, const Vec3d& impact, const Vec3d& n, double volume,
                             double radius, double smoothness, const CollisionSettings& s);
