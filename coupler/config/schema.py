@@ -210,8 +210,8 @@ class Snowfall:
         Real(0.0, MAX_TARGET_ERROR),
         "",
         "flux deposition: relative standard error of the final depth over 1 m cells (each of S "
-        "stages aims at it × √S, tracing more packages after its first sub-step, up to "
-        "packages.maxCount); 0: packages.count",
+        "stages aims at it × √S, from a Poisson guess of the count measured again after each "
+        "sub-step but the last, up to packages.maxCount); 0: packages.count",
     )
     wind_schedule: tuple[WindStage, ...] = field(
         default=(),
@@ -258,7 +258,8 @@ class Packages:
         0,
         Integer(0),
         "",
-        "flux: packages a stage before snowfall.targetError adds more; 0: volume / package volume",
+        "flux: packages a stage, at least (snowfall.targetError may trace more); 0: volume / "
+        "package volume",
     )
     max_count: int = key(
         "maxCount", 4_000_000, Integer(1), "", "flux: most packages a stage may trace"

@@ -60,6 +60,7 @@ void StageRunner::setUp() {
   const double vPkg = packageVolume(p_.packageRadius);
   nEmit_ = p_.volume > 0.0 ? uint64_t(std::ceil(p_.volume / vPkg - 1e-9)) : 0;
   if (p_.flux() && p_.volume > 0.0 && p_.packageCount > 0) nEmit_ = p_.packageCount;
+  nAsked_ = nEmit_;
   if (p_.flux() && p_.volume > 0.0 && p_.targetError > 0.0) nEmit_ = std::max(nEmit_, pilotFloor());
   pkgVolume_ = nEmit_ > 0 ? p_.volume / double(nEmit_) : 0.0;
   batches_ = p_.flux() ? p_.batches : 1;
@@ -111,7 +112,10 @@ void StageRunner::emit(Package& pk, uint32_t id) {
   // Enter at equilibrium with the local wind: falling at terminal speed.
   pk.f.u = wind_.velocity(pk.f.x) + mover_->down() * model.terminalSpeed(pk.f.uMax);
   pk.volume = entrained ? p_.entrainVolumes[emitted_ - nEmit_] : pkgVolume_;
-  if (!entrained) snowfallOut_ += pk.volume;
+  if (!entrained) {
+    snowfallOut_ += pk.volume;
+    snowfallSq_ += pk.volume * pk.volume;
+  }
   pk.radius = p_.packageRadius;
 }
 

@@ -3,6 +3,7 @@
 // error asks for; the stage's Monte-Carlo error. See stage.h.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "snow_core/stage.h"
 
@@ -45,32 +46,42 @@ void StageRunner::runFlux() {
 }
 
 void StageRunner::adaptPackageCount() {
-  // The first sub-step is the pilot: its deposit's relative error e1 with n1 packages says how
-  // many the stage needs, N = n1 (e1 / target)^2, as the error falls with 1/sqrt(N). Each
-  // later share but the last measures again with all the packages so far and may add more:
-  // the pilot's few packages a cell read the error low (on houses, 0.103 reached for 0.087).
+  // A deposit's variance is the sum of its packages' squared volumes (times what the geometry
+  // makes of each), so with W and Q = sum v^2 emitted so far reading a relative error e, all of
+  // the snowfall V would read e sqrt(Q_f / Q) W / V with Q_f in all. The target t asks for
+  // Q_f = Q (t V / (e W))^2, and the m packages left, sharing V - W, add (V - W)^2 / m. With
+  // equal packages this is N = n (e / t)^2; unlike that rule it also counts the earlier
+  // packages' weight when the count changed after them (the pilot's were heavier). The first
+  // sub-step is the pilot; each later share but the last measures again.
   if (emitted_ == 0 || emitted_ > nEmit_) return;  // no pilot, or entrained packages are out
   uint64_t cells = 0;
-  const double e1 = relativeError(cells);
-  if (!(e1 > 0.0)) return;
-  const double need = std::ceil(double(emitted_) * (e1 / p_.targetError) * (e1 / p_.targetError));
+  const double e = relativeError(cells);
+  const double V = p_.volume, W = snowfallOut_, Q = snowfallSq_, left = V - W;
+  if (!(e > 0.0) || !(left > 0.0) || !(W > 0.0)) return;
+  const double r = p_.targetError * V / (e * W);
+  const double budget = Q * (r * r - 1.0);  // what the packages left may add to Q
+  const double need = budget > 0.0 ? double(emitted_) + std::ceil(left * left / budget)
+                                   : std::numeric_limits<double>::infinity();
   if (need > double(p_.maxPackages)) st_.packagesNeeded = uint64_t(std::min(need, 1e15));
-  const uint64_t total = uint64_t(std::clamp(need, double(nEmit_), double(p_.maxPackages)));
-  if (total <= nEmit_) return;
-  pkgVolume_ = (p_.volume - snowfallOut_) / double(total - emitted_);
+  const double least = double(std::max(nAsked_, emitted_ + 1));
+  const uint64_t total = uint64_t(std::clamp(need, least, std::max(least, double(p_.maxPackages))));
+  pkgVolume_ = left / double(total - emitted_);
   nEmit_ = total;
 }
 
 uint64_t StageRunner::pilotFloor() const {
-  // A cell the pilot reaches with a few packages, all of one batch, reads a relative error of
-  // exactly 1 whatever the convergence, and the stage would ask for (1 / target)^2 times the
-  // pilot. So the pilot brings at least kPilotPerCell packages to every errorCell cell of the
-  // source: enough that each of its batches puts some in most cells.
+  // The stage's first count, of which the pilot carries 1/subSteps. n packages of equal volume
+  // in a cell read a relative error of about 1/sqrt(n) (Poisson), so the stage needs about
+  // cells / target^2: with that count the pilot's packages weigh what the later ones will, and
+  // its noise is its share of the target's. And at least kPilotPerCell a cell in the pilot: a
+  // cell of a few packages, all of one batch, reads a relative error of exactly 1 whatever the
+  // convergence.
   constexpr double kPilotPerCell = 16.0;
   const double area = vec(p_.sourceU).cross(vec(p_.sourceV)).length();
   const double cells = area / (p_.errorCell * p_.errorCell);
-  const double floor = std::ceil(kPilotPerCell * cells) * double(p_.subSteps);
-  return uint64_t(std::min(floor, double(p_.maxPackages)));
+  const double poisson = cells / (p_.targetError * p_.targetError);
+  const double floor = std::max(kPilotPerCell * cells * double(p_.subSteps), poisson);
+  return uint64_t(std::min(std::ceil(floor), double(p_.maxPackages)));
 }
 
 double StageRunner::relativeError(uint64_t& cells) const {

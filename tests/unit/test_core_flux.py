@@ -151,17 +151,17 @@ def test_error_estimate_matches_the_spread_over_seeds():
     assert 0.67 <= ratio <= 1.5, ratio
 
 
-def test_target_error_sets_the_package_count():
-    # A 10 % target at 20 cm cells from 100 packages asked: the pilot brings at least 16
-    # packages to each of the source's 64 cells (a cell of a few packages, all of one batch,
-    # reads an error of exactly 1), and each share but the last measures again. The error
-    # reached is within 25 % of the target: the median over 64 cells of a 4-batch estimate
-    # scatters by about 6 %, and the sample deviation of 4 reads about 8 % low.
+@pytest.mark.parametrize("target", [0.1, 0.05])
+def test_target_error_sets_the_package_count(target):
+    # 100 packages asked, at 20 cm cells: the pilot's count comes from the Poisson guess
+    # (cells / target²), and each share but the last measures again, counting the weight of
+    # the packages already out. The error reached is within 20 % of the target: the median over
+    # 64 cells of a 4-batch estimate scatters by about 6 % at each of the last re-measure and
+    # the end. The rule n (e / t)², blind to the pilot's heavier packages, reached 0.77-1.23 t.
     scene, stats, _, _ = flat_scene(
-        0.02, voxel=0.03, count=100, target_error=0.1, error_cell=0.2, max_packages=10**6
+        0.02, voxel=0.03, count=100, target_error=target, error_cell=0.2, max_packages=10**6
     )
-    cells = 1.6**2 / 0.2**2
-    assert stats.packages >= 16 * cells * 4
+    assert stats.packages > 100
     assert stats.packagesNeeded == 0
-    assert stats.relativeError < 1.25 * 0.1, stats.relativeError
+    assert 0.8 * target < stats.relativeError < 1.2 * target, stats.relativeError
     assert closes(stats) < 1e-3

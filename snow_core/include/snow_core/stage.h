@@ -103,7 +103,9 @@ class StageRunner {
   int batches_ = 1;
   double pkgVolume_ = 0;    // volume of a source package
   double snowfallOut_ = 0;  // snowfall volume emitted so far (a target error resizes packages)
+  double snowfallSq_ = 0;   // the sum of its packages' squared volumes
   uint64_t nEmit_ = 0, nEntrain_ = 0, emitted_ = 0, done_ = 0;
+  uint64_t nAsked_ = 0;  // the count asked (packages.count, or from the package size)
   std::vector<Package> pk_;
   std::deque<uint32_t> queue_;  // slide packages waiting for a batch
   std::vector<const FloatGrid*> snows_;
