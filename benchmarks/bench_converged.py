@@ -39,7 +39,6 @@ from typing import Any
 import numpy as np
 import pyvista as pv
 
-import snow_core as sc
 from benchmarks.harness import RESULTS
 from benchmarks.harness.results import write_results
 from coupler.case.scenes import houses_scene, write_scene
@@ -50,13 +49,11 @@ from coupler.loop.stages import run_case
 from coupler.output.depth_error import batch_depths
 from coupler.output.stage import depth_raster
 from coupler.wind.sample import SampledWind, read_wind_vti
-from tests.helpers.edges import rise_width
-from tests.helpers.meshes import box
+from tests.helpers.edges import PLATEAU, rise_width, shadow_edge
 
 OPEN_GROUND = ((-14.0, -10.0), (-9.0, 10.0))  # x, y of the open ground upwind of the houses
 BAND = 2.0  # [m] windward and lee bands of a house
 BARE = 1e-4  # [m] a raster point with less snow is bare
-PLATEAU = (0.15, 0.45)  # [m] x of the shadow edge scene's plateau, inside the source
 FLUX = {"packages.deposition": "flux"}  # what the seeds run (the scenes may ship `package`)
 
 
@@ -106,10 +103,16 @@ class Raster:
         return d.reshape(nx, per, ny, per).mean(axis=(1, 3))
 
 
-def ground_blocks(r: Raster) -> np.ndarray:
-    """Mean depth of the 1 m blocks of the open ground upwind of the houses, (x, y)."""
+def ground_window(r: Raster) -> np.ndarray:
+    """The raster points of the open ground upwind of the houses."""
     (x0, y0), (x1, y1) = OPEN_GROUND
-    d = r.window((x0, x1), (y0, y1))
+    return r.window((x0, x1), (y0, y1))
+
+
+def ground_blocks(r: Raster, d: np.ndarray | None = None) -> np.ndarray:
+    """Mean depth of the 1 m blocks of the open ground upwind of the houses, (x, y); ``d`` is
+    its window of ``r`` when already cut."""
+    d = ground_window(r) if d is None else d
     per = int(round(1.0 / r.spacing))
     nx, ny = (n // per for n in d.shape)
     return d[: nx * per, : ny * per].reshape(nx, per, ny, per).mean(axis=(1, 3))
@@ -119,9 +122,8 @@ def open_ground(r: Raster) -> dict[str, Any]:
     """Bare points and the 1 m block CV on the open ground upwind of the houses. The deposit
     has a trend across the strip (less snow towards the houses), which no package count
     removes; ``blockCVDetrended`` is the CV of the blocks less their row and column means."""
-    (x0, y0), (x1, y1) = OPEN_GROUND
-    d = r.window((x0, x1), (y0, y1))
-    blocks = ground_blocks(r)
+    d = ground_window(r)
+    blocks = ground_blocks(r, d)
     rest = blocks - blocks.mean(axis=1, keepdims=True) - blocks.mean(axis=0, keepdims=True)
     rest += blocks.mean()
     return {
@@ -146,11 +148,16 @@ def block_seed_spread(runs: list[SeedRun]) -> dict[str, float]:
     }
 
 
+def cells_over_seeds(runs: list[SeedRun]) -> tuple[np.ndarray, np.ndarray]:
+    """Each 1 m cell's mean depth over the seeds and its standard deviation [m]."""
+    cells = np.array([r.raster.cells() for r in runs])
+    return cells.mean(axis=0), cells.std(axis=0, ddof=1)
+
+
 def cell_noise(runs: list[SeedRun]) -> float:
     """Median over snow-covered 1 m cells of the standard deviation of the cell's depth over
     the seeds / its mean: one run's error against its method's many-seed mean."""
-    cells = np.array([r.raster.cells() for r in runs])
-    mean, std = cells.mean(axis=0), cells.std(axis=0, ddof=1)
+    mean, std = cells_over_seeds(runs)
     covered = mean > 0.1 * mean.mean()
     return float(np.median(std[covered] / mean[covered]))
 
@@ -247,8 +254,7 @@ def run_seeds_core(
 def honesty(runs: list[SeedRun]) -> dict[str, float]:
     """Median over snow-covered 1 m cells of the reported standard error (RMS over the seeds)
     / the standard deviation of the cell's depth over the seeds."""
-    cells = np.array([r.raster.cells() for r in runs])
-    mean, std = cells.mean(axis=0), cells.std(axis=0, ddof=1)
+    mean, std = cells_over_seeds(runs)
     reported = np.sqrt(np.mean([r.se_cells**2 for r in runs], axis=0))
     nx, ny = (min(a, b) for a, b in zip(mean.shape, reported.shape, strict=True))
     mean, std, reported = mean[:nx, :ny], std[:nx, :ny], reported[:nx, :ny]
@@ -272,34 +278,18 @@ def cv(values: list[float]) -> float:
 
 
 def edge_width(method: str, voxel: float, kernel_radius: float, seeds: int) -> dict[str, Any]:
-    """10-90 % rise of the depth across a shadow's edge: windless, packages falling straight
-    down (no lift) from a source whose edge is x = 0, onto flat ground. The snow's own edge is
-    then a step at x = 0, and every bit of width is the deposition's (the per-package one
-    writes f_c shapes two voxels wide, the flux one spreads over its kernel)."""
-    step = voxel / 4
-    x0, nx, ny = -0.3, int(round(0.8 / step)), int(round(0.8 / step))
-    depth, widths, seconds = np.zeros(nx), [], 0.0
+    """10-90 % rise of the depth across a shadow's edge (tests/helpers/edges.py), each seed's
+    and that of the seeds' mean (the per-package deposition writes f_c shapes two voxels
+    wide, the flux one spreads over its kernel)."""
+    depth, widths, seconds = 0.0, [], 0.0
     for seed in range(1, seeds + 1):
-        scene = sc.Scene(voxel_size=voxel, half_width=3)
-        scene.add_object("ground", *box((-1.0, -0.7, -0.2), (1.2, 0.7, 0.0)), 0.8)
-        p = sc.StageParams()
-        p.temperature, p.volume, p.seed, p.deposition = -8.0, 0.04 * 0.8 * 1.2, seed, method
-        p.source_origin, p.source_u, p.source_v = (0.0, -0.6, 1.0), (0.8, 0, 0), (0, 1.2, 0)
-        p.lift_radius_max = 0.0
-        p.package_radius, p.min_slide_radius = 2 * voxel, 1.2 * voxel
-        p.kernel_radius, p.target_error = kernel_radius, 0.0
-        if method == "flux":
-            p.package_count = 40000
-        p.validate(voxel)
         start = time.perf_counter()
-        scene.run_stage(sc.Wind(speed=0.0), p)
+        profile, step, x0, _ = shadow_edge(method, voxel, kernel_radius, seed)
         seconds += time.perf_counter() - start
-        # The depth along x, averaged over |y| < 0.4 m.
-        profile = np.asarray(scene.depth_raster((x0, -0.4), step, nx, ny)).mean(axis=1)
-        depth += profile
+        depth = depth + profile
         widths.append(rise_width(profile, step, x0, PLATEAU))
     mean = depth / seeds
-    x = x0 + step * np.arange(nx)
+    x = x0 + step * np.arange(len(mean))
     return {
         "method": method,
         "width": rise_width(mean, step, x0, PLATEAU),

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import snow_core as sc
-from tests.helpers.edges import rise_width
+from tests.helpers.edges import PLATEAU, rise_width, shadow_edge
 from tests.helpers.meshes import box, icosphere
 from tests.helpers.volumes import closes
 
@@ -70,17 +70,8 @@ def test_a_shadow_edge_is_no_wider_than_the_kernel_and_two_voxels():
     # light package's own volume cancelled most landings on a voxel's roughness and moved
     # them a package radius away: 10-11 cm here.
     voxel, radius = 0.02, 2.0
-    scene = sc.Scene(voxel_size=voxel, half_width=3)
-    scene.add_object("ground", *box((-1.0, -0.7, -0.2), (1.2, 0.7, 0.0)), 0.8)
-    p = flux_params(
-        0.04 * 0.8 * 1.2, (0.0, -0.6, 1.0), (0.8, 0, 0), (0, 1.2, 0), 40000,
-        radius=2 * voxel, temperature=-8.0, voxel=voxel,
-    )  # fmt: skip
-    p.lift_radius_max, p.kernel_radius, p.seed = 0.0, radius, 3
-    stats = scene.run_stage(CALM, p)
-    step, x0 = voxel / 4, -0.3
-    profile = np.asarray(scene.depth_raster((x0, -0.4), step, 160, 160)).mean(axis=1)
-    assert rise_width(profile, step, x0, (0.15, 0.45)) <= (radius + 2) * voxel
+    profile, step, x0, stats = shadow_edge("flux", voxel, radius, seed=3)
+    assert rise_width(profile, step, x0, PLATEAU) <= (radius + 2) * voxel
     assert stats.cancelled == 0  # flat ground holds every landing
     assert closes(stats) < 1e-3
 
