@@ -8,7 +8,8 @@ less than ``wind.remeshTolerance``). Measured, with the targets:
 - open ground upwind of the houses (x -14..-9 m, |y| < 10 m): bare raster points (<= 2 %) and
   the coefficient of variation of 1 m block means (<= 5 %), each seed;
 - each house's windward drift, its 2 m upwind band: volume and peak depth, CV over the seeds
-  (<= 3 %);
+  (<= 3 %); the peak is the drift's, the highest point of its cross-section (the band's depth
+  averaged along the wall), and the band's single highest raster point is given beside it;
 - honest error bars on `flat`, `sphere` and `houses`: the median over snow-covered 1 m cells of
   (the reported standard error) / (the standard deviation over the seeds), in [0.67, 1.5];
 - a shadow's edge: windless, vertical fall (no lift) from a source ending at x = 0 onto flat
@@ -164,14 +165,16 @@ def cell_noise(runs: list[SeedRun]) -> float:
 
 def house_bands(r: Raster) -> list[dict[str, float]]:
     """Each house's windward band (2 m upwind of its wall) and lee band (2 m downwind):
-    volume [m³], peak and mean depth [m]."""
+    volume [m³], mean depth, the peak of the drift's cross-section (the depth averaged along
+    the wall, highest over the distance from it) and the highest raster point [m]."""
     out = []
     area = r.spacing**2
     for x0, y0, x1, y1 in house_footprints():
         wind = r.window((x0 - BAND, x0), (y0, y1))
         lee = r.window((x1, x1 + BAND), (y0, y1))
         out.append({
-            "volume": float(wind.sum() * area), "peak": float(wind.max()),
+            "volume": float(wind.sum() * area), "peak": float(wind.mean(axis=1).max()),
+            "peakPoint": float(wind.max()),
             "mean": float(wind.mean()), "leeMean": float(lee.mean()),
         })  # fmt: skip
     return out
@@ -348,7 +351,9 @@ def houses(seeds: int, package_seeds: int, overrides: dict[str, Any], work: Path
         per_house.append({
             "volumeCV": cv([b[h]["volume"] for b in bands]),
             "peakCV": cv([b[h]["peak"] for b in bands]),
+            "peakPointCV": cv([b[h]["peakPoint"] for b in bands]),
             "volume": mean_of(bands, "volume"), "peak": mean_of(bands, "peak"),
+            "peakPoint": mean_of(bands, "peakPoint"),
             "windwardMean": mean_of(bands, "mean"), "windwardMeanPackage": mean_of(pbands, "mean"),
             "leeMean": mean_of(bands, "leeMean"), "leeMeanPackage": mean_of(pbands, "leeMean"),
         })  # fmt: skip

@@ -110,11 +110,14 @@ def houses_scene() -> Scene:
                 iterations=200,
                 sample_spacing=0.25,
             ),
-            # Upwind of the houses: flakes falling from 6 m drift ~20 m before they land.
+            # Over the whole fetch: a flake falls from 6 m at 0.5-1.5 m/s and drifts about
+            # 10-47 m downwind (less near the ground than the log law says), so the ground from
+            # x = -15 to 25 sees an even snowfall only from a source reaching from -62 to 15 m
+            # (docs/validation-houses.md).
             snowfall=Snowfall(
                 depth=0.1,
                 stages=3,
-                source=Source((-40, -12, 6), (40, 0, 0), (0, 24, 0)),
+                source=Source((-65, -12, 6), (80, 0, 0), (0, 24, 0)),
             ),
             # Light packages grown as a layer: a snow cover, with its error (docs/deposition.md).
             packages=Packages(radius=0.1, min_slide_radius=0.05, deposition="flux", sub_steps=3),

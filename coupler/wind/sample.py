@@ -11,6 +11,10 @@ cells' own shape functions (``ImageData.sample`` with the fast ``cell_tree`` loc
 trilinear on hexahedra, mean-value coordinates on snappy's polyhedra, which are linear-exact
 too. So a linear field comes through to round-off, and smooth fields to second order.
 
+Interpolated values of a finite-volume field are not divergence-free, least of all in the
+wall-adjacent cells and where refinement levels meet; the sampled wind is therefore made
+mass-consistent last (:mod:`coupler.wind.mass_consistent`).
+
 Usage::
 
     from coupler.wind.sample import sample_wind, write_wind_vti
@@ -22,6 +26,7 @@ Usage::
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +36,8 @@ import pyvista as pv
 from coupler.case.layout import FOAM_MARKER
 from coupler.errors import RunError
 from coupler.output.files import write_mesh
+
+log = logging.getLogger("snowdrift")
 
 
 @dataclass
@@ -292,12 +299,17 @@ def sample_wind(
     origin: tuple[float, float, float],
     spacing: float | tuple[float, float, float],
     shape: tuple[int, int, int],
+    mass_consistent: bool = True,
 ) -> SampledWind:
     """U and k of time ``time`` of the OpenFOAM case ``case_dir`` on a Cartesian grid.
 
     Grid nodes are ``origin + spacing * (i, j, k)`` for ``0 <= i < shape[0]`` etc. Nodes
     outside the mesh (inside solids or outside the CFD box) get ``fluid_mask`` 0 and zero
-    velocity and k (VTK's ``vtkValidPointMask``).
+    velocity and k (VTK's ``vtkValidPointMask``). With ``mass_consistent`` the interpolated
+    velocity is then made divergence-free (:mod:`coupler.wind.mass_consistent`), with no flow
+    through the ground when the grid reaches down to the CFD floor; without it, or on a grid
+    one node thick (a plane), the interpolation is returned as it is (exact for linear
+    fields).
     """
     spacing3 = (spacing,) * 3 if np.isscalar(spacing) else tuple(spacing)  # type: ignore[arg-type]
     spacing3 = tuple(float(s) for s in spacing3)
@@ -315,13 +327,28 @@ def sample_wind(
     k = np.asarray(sampled.point_data["k"], dtype=np.float64)
     velocity[~mask] = 0.0
     k[~mask] = 0.0
-    return SampledWind(
+    sampled = SampledWind(
         velocity=_ijk(velocity, shape3, np.float32),  # type: ignore[arg-type]
         k=_ijk(k, shape3, np.float32),  # type: ignore[arg-type]
         fluid_mask=_ijk(mask, shape3, np.uint8),  # type: ignore[arg-type]
         origin=origin3,  # type: ignore[arg-type]
         spacing=spacing3,  # type: ignore[arg-type]
     )
+    if not mass_consistent or min(shape3) < 2:  # a plane of nodes has no divergence to take
+        return sampled
+    from coupler.wind.mass_consistent import GROUND, make_mass_consistent  # imports this module
+
+    on_floor = origin3[2] <= mesh.bounds[4] + 0.5 * spacing3[2]
+    sampled, report = make_mass_consistent(sampled, GROUND if on_floor else frozenset())
+    log.info(
+        "wind %s/%s made mass-consistent: RMS divergence %.3g -> %.3g 1/s, largest change %.3g m/s",
+        Path(case_dir).name,
+        time,
+        report.divergence_before,
+        report.divergence_after,
+        report.largest_change,
+    )
+    return sampled
 
 
 def to_image(sampled: SampledWind) -> pv.ImageData:

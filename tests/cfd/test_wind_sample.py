@@ -72,7 +72,7 @@ def check_linear(
     over that diagonal."""
     origin = np.asarray(lo) + 1e-3
     shape = tuple(int(n) for n in np.floor((np.asarray(hi) - origin) / spacing) + 1)
-    wind = sample_wind(case, time, tuple(origin), spacing, shape)
+    wind = sample_wind(case, time, tuple(origin), spacing, shape, mass_consistent=False)
     nodes = grid_nodes(origin, spacing, shape)
     inside = wind.fluid_mask.astype(bool)
     assert inside.mean() > 0.8

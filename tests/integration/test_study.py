@@ -174,9 +174,9 @@ def test_sector_edits_turn_the_source_about_the_scene_centre():
     # Base wind +x (from 270°); from the north (0°) the flow is -y: a turn of -90°.
     edits = sector_edits(props, Sector(0.0, 4.0, 1.0), centre=(5.0, 0.0))
     assert edits["wind.direction"] == [0.0, -1.0, 0.0] and edits["wind.speed"] == 4.0
-    # Origin (-40, -12) relative to the centre (-45, -12) turned by -90° is (-12, 45).
-    assert edits["snowfall.source.origin"] == [5.0 - 12.0, 45.0, 6.0]
-    assert edits["snowfall.source.u"] == [0.0, -40.0, 0.0]
+    # Origin (-65, -12) relative to the centre (-70, -12) turned by -90° is (-12, 70).
+    assert edits["snowfall.source.origin"] == [5.0 - 12.0, 70.0, 6.0]
+    assert edits["snowfall.source.u"] == [0.0, -80.0, 0.0]
     assert edits["snowfall.source.v"] == [24.0, 0.0, 0.0]
 
 
