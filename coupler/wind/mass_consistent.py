@@ -195,6 +195,8 @@ def make_mass_consistent(
 
     # The node velocities average their faces' corrections, so the exact operator is the
     # divergence of that average; the compact Laplacian's multigrid cycle preconditions it.
+    # Classical (Ruge-Stuben) multigrid: its setup draws nothing at random, unlike smoothed
+    # aggregation's spectral estimate, so a wind is adjusted the same way bit for bit.
     multigrid = pyamg.ruge_stuben_solver(stencil.laplacian())
     iterations = [0]
 
