@@ -20,11 +20,11 @@ the Lagrange multiplier λ from
 
 The grid's outer faces lie half a spacing beyond its outermost nodes.
 
-It is discretised on the grid's own nodes as control volumes (a 7-point Laplacian; a face
-between two fluid nodes carries the mean of their velocities, a face onto a solid node none)
-The node velocities take the mean of their two faces' corrections, so the divergence of
-that mean is what must vanish: GMRES solves for it, preconditioned by an algebraic-multigrid
-cycle (PyAMG) of the 7-point Laplacian.
+It is discretised on the grid's own nodes as control volumes: a face between two fluid nodes
+carries the mean of their velocities, a face onto a solid node none. The node velocities take
+the mean of their two faces' corrections, so the divergence of that mean is what must vanish:
+GMRES solves for it, preconditioned by an algebraic-multigrid cycle (PyAMG) of the 7-point
+Laplacian.
 
 Usage::
 
@@ -38,13 +38,15 @@ Usage::
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyamg
 import scipy.sparse as sparse
 from scipy.sparse import linalg
 
-from coupler.wind.sample import SampledWind
+if TYPE_CHECKING:  # the sampler calls this module
+    from coupler.wind.sample import SampledWind
 
 Closed = frozenset[tuple[int, int]]
 GROUND: Closed = frozenset({(2, 0)})  # the grid's bottom face (axis z, low side) is ground

@@ -36,6 +36,7 @@ import pyvista as pv
 from coupler.case.layout import FOAM_MARKER
 from coupler.errors import RunError
 from coupler.output.files import write_mesh
+from coupler.wind.mass_consistent import GROUND, make_mass_consistent
 
 log = logging.getLogger("snowdrift")
 
@@ -327,7 +328,7 @@ def sample_wind(
     k = np.asarray(sampled.point_data["k"], dtype=np.float64)
     velocity[~mask] = 0.0
     k[~mask] = 0.0
-    sampled = SampledWind(
+    wind = SampledWind(
         velocity=_ijk(velocity, shape3, np.float32),  # type: ignore[arg-type]
         k=_ijk(k, shape3, np.float32),  # type: ignore[arg-type]
         fluid_mask=_ijk(mask, shape3, np.uint8),  # type: ignore[arg-type]
@@ -335,11 +336,9 @@ def sample_wind(
         spacing=spacing3,  # type: ignore[arg-type]
     )
     if not mass_consistent or min(shape3) < 2:  # a plane of nodes has no divergence to take
-        return sampled
-    from coupler.wind.mass_consistent import GROUND, make_mass_consistent  # imports this module
-
+        return wind
     on_floor = origin3[2] <= mesh.bounds[4] + 0.5 * spacing3[2]
-    sampled, report = make_mass_consistent(sampled, GROUND if on_floor else frozenset())
+    wind, report = make_mass_consistent(wind, GROUND if on_floor else frozenset())
     log.info(
         "wind %s/%s made mass-consistent: RMS divergence %.3g -> %.3g 1/s, largest change %.3g m/s",
         Path(case_dir).name,
@@ -348,7 +347,7 @@ def sample_wind(
         report.divergence_after,
         report.largest_change,
     )
-    return sampled
+    return wind
 
 
 def to_image(sampled: SampledWind) -> pv.ImageData:

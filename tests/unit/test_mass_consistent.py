@@ -21,9 +21,14 @@ from coupler.wind.sample import SampledWind
 L = (2.0, 1.6, 1.0)  # box [0, Lx] x [0, Ly] x [0, Lz]; the bottom z = 0 is closed ground
 
 
-def box_wind(n: int, velocity_of, mask_of=None) -> SampledWind:
+def box_grid(n: int) -> tuple[tuple[int, ...], tuple[float, ...]]:
+    """Node counts and spacings of the box with n cells along x."""
     shape = (n + 1, int(round(n * L[1] / L[0])) + 1, int(round(n * L[2] / L[0])) + 1)
-    spacing = tuple(L[a] / (shape[a] - 1) for a in range(3))
+    return shape, tuple(L[a] / (shape[a] - 1) for a in range(3))
+
+
+def box_wind(n: int, velocity_of, mask_of=None) -> SampledWind:
+    shape, spacing = box_grid(n)
     axes = [np.arange(shape[a]) * spacing[a] for a in range(3)]
     x, y, z = np.meshgrid(*axes, indexing="ij")
     fluid = np.ones(shape, dtype=np.uint8) if mask_of is None else mask_of(x, y, z)
@@ -66,7 +71,7 @@ def gradient_of_potential(
 def error_after(n: int, with_gradient: bool) -> tuple[float, float, float]:
     """RMS error against the divergence-free field, and the RMS divergence before and after."""
 
-    h = box_wind(n, solenoidal).spacing
+    _, h = box_grid(n)
 
     def field(x, y, z):
         u = solenoidal(x, y, z)
