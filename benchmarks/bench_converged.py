@@ -20,8 +20,9 @@ less than ``wind.remeshTolerance``). Measured, with the targets:
     python -m benchmarks.bench_converged [--quick] [--seeds 10] [--package-seeds 4]
     python -m benchmarks.bench_converged --measure CASE   # one finished houses case's figures
     python -m benchmarks.bench_converged --keep DIR       # keep the cases (DIR/houses: render it)
+    python -m benchmarks.bench_converged --only houses --set snowfall.targetError=0.04
 
-Writes benchmarks/results/converged[_quick].json.
+Writes benchmarks/results/converged[_KEY=VALUE][_quick].json.
 """
 
 from __future__ import annotations
@@ -382,6 +383,17 @@ def houses(seeds: int, package_seeds: int, overrides: dict[str, Any], work: Path
     }
 
 
+def parse_setting(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` with a JSON value (a number, true, a list), else the word itself."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise SystemExit(f"--set {text!r}: write it as KEY=VALUE, e.g. snowfall.targetError=0.04")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer seeds, one stage on flat/sphere")
@@ -391,7 +403,15 @@ def main() -> None:
     ap.add_argument("--only", help="comma-separated parts: houses,flat,sphere,edge")
     ap.add_argument("--measure", type=Path, help="print the figures of a finished houses case")
     ap.add_argument("--keep", type=Path, help="run in this folder and keep it (else a temp one)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a snowProperties key for the houses runs (results in converged_KEY=VALUE.json)",
+    )
     args = ap.parse_args()
+    settings = dict(parse_setting(a) for a in args.set)
     if args.measure:
         print(json.dumps(measure_case(args.measure), indent=1))
         return
@@ -414,7 +434,7 @@ def main() -> None:
                 print(name, json.dumps(out[name]))
         if "houses" in parts:
             out["houses"] = houses(
-                seeds, 2 if args.quick else args.package_seeds, {}, work, args.np
+                seeds, 2 if args.quick else args.package_seeds, settings, work, args.np
             )
             print("houses", json.dumps({k: v for k, v in out["houses"].items() if k != "shipped"}))
     finally:
@@ -422,15 +442,16 @@ def main() -> None:
             shutil.rmtree(work, ignore_errors=True)
     out["wall"] = round(time.perf_counter() - start, 1)
     out["loadAfter"] = os.getloadavg()
+    name = "_".join(["converged", *args.set])
     if args.only:  # keep the other parts of an earlier run
-        path = RESULTS / f"converged{'_quick' if args.quick else ''}.json"
+        path = RESULTS / f"{name}{'_quick' if args.quick else ''}.json"
         earlier = json.loads(path.read_text()) if path.is_file() else {}
         run = {k: out[k] for k in ("seeds", "load", "loadAfter", "wall")}
         parts_out = {k: v for k, v in out.items() if k in parts}
         out = {**earlier, **parts_out, f"run_{'_'.join(parts)}": run}
         for k in ("quick", "machine"):
             out.pop(k, None)
-    write_results("converged", out, args.quick)
+    write_results(name, out, args.quick)
 
 
 if __name__ == "__main__":
