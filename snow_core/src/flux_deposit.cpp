@@ -296,10 +296,13 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
       }
       if (redistance) {
         // Re-distance what the pass wrote and its 26 neighbours; phi - h is already close to
-        // a distance there.
+        // a distance there, so the first-order upwind gradient and one Euler step an iteration
+        // do (WENO5 and RK2 cost a quarter more of the updates).
         openvdb::tools::dilateActiveValues(mask.tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
                                            openvdb::tools::IGNORE_TILES);
         openvdb::tools::LevelSetTracker<FloatGrid> tracker(*snow[o]);
+        tracker.setSpatialScheme(openvdb::math::FIRST_BIAS);
+        tracker.setTemporalScheme(openvdb::math::TVD_RK1);
         tracker.setNormCount(2);
         tracker.normalize(&mask.tree());
       }

@@ -78,21 +78,24 @@ void flightStep(const MotionModel& model, Flyer& f, const Vec3d& uWind, double d
   const Vec3d lift = liftVelocity(model, f, uWind);
   const double k = model.gravity.length() / (f.uMax * f.uMax);
   const Vec3d gEff = model.gravity * model.buoyancyFactor();
-  // Sub-cycle the drag so each backward-Euler step is <= 1/10 of the relaxation time
-  // 1/(2 k |w|); the wind is held fixed over the step, so this costs arithmetic only.
+  // Sub-cycle the drag so each step is at most half the relaxation time 1/(2 k |w|); the wind is
+  // held fixed over the step, so this costs arithmetic only.
   const double rate = 2.0 * k * std::max((uWind - f.u).length(), model.terminalSpeed(f.uMax));
-  const int n = std::clamp(int(std::ceil(dt * rate / 0.1)), 1, 128);
+  const int n = std::clamp(int(std::ceil(dt * rate / 0.5)), 1, 128);
   const double h = dt / n;
   Vec3d dx(0.0);
   for (int i = 0; i < n; ++i) {
-    // Backward Euler for w = uWind - u: w' (1 + h k |w'|) = q, q = w - h gEff;
-    // |w'| solves m (1 + h k m) = |q| in closed form.
-    const Vec3d q = (uWind - f.u) - gEff * h;
+    // Implicit midpoint for w = uWind - u: the midpoint m solves m (1 + h/2 k |m|) = q,
+    // q = w - h/2 gEff, in closed form, and w' = 2 m - w. Second order (with the trapezoidal
+    // position, exact for a linear relaxation), its fixed point is the exact terminal state,
+    // and it is monotone for sub-steps under two relaxation times.
+    const Vec3d w = uWind - f.u;
+    const Vec3d q = w - gEff * (0.5 * h);
     const double ql = q.length();
-    double m = ql;
-    if (ql > 0.0 && k > 0.0) m = 2.0 * ql / (1.0 + std::sqrt(1.0 + 4.0 * h * k * ql));
-    const Vec3d wNew = ql > 0.0 ? q * (m / ql) : Vec3d(0.0);
-    const Vec3d uNew = uWind - wNew;
+    double ml = ql;
+    if (ql > 0.0 && k > 0.0) ml = 2.0 * ql / (1.0 + std::sqrt(1.0 + 2.0 * h * k * ql));
+    const Vec3d mid = ql > 0.0 ? q * (ml / ql) : Vec3d(0.0);
+    const Vec3d uNew = uWind - (mid * 2.0 - w);
     dx += (f.u + uNew) * (0.5 * h);  // eq. 3.8 with a = (u_new - u)/h
     f.u = uNew;
   }

@@ -1,5 +1,5 @@
-"""The package motion model (thesis eq. 3.3-3.10, with the step bound that keeps forward Euler
-stable on the drag term) against analytic answers."""
+"""The package motion model (thesis eq. 3.3-3.10, the drag integrated by the implicit midpoint
+rule in sub-steps of at most half a relaxation time) against analytic answers."""
 
 import math
 
@@ -37,6 +37,24 @@ def test_still_air_terminal_speed(temperature, u_max):
     speed = -v[:, 2]
     assert np.all(np.diff(speed) >= -1e-12)
     assert speed.max() <= expected * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("voxel", [0.02, 0.2])
+def test_still_air_fall_matches_closed_form(voxel):
+    # From rest in still air the fall obeys v' = b g - k v^2, so z(t) = vt^2/(b g) ln cosh(b g t /
+    # vt) with vt = u_max sqrt(b). A first-order drag step (backward Euler at a tenth of the
+    # relaxation time) missed 0.08-0.4 % of a 1 s fall; the second-order one is held to 0.05 %.
+    T = -3.0
+    b = 1 - 1.29 / sc.flake_density(T)
+    still = sc.Wind(speed=0.0)
+    for u_max in (0.5, 1.0, 1.5):
+        tr = sc.simulate_package(
+            still, params(temperature=T), (0, 0, 50), 1.0, voxel_size=voxel, u_max=u_max
+        )
+        t, z = tr["t"], tr["x"][:, 2]
+        vt, bg = u_max * math.sqrt(b), b * 9.81
+        exact = vt**2 / bg * np.log(np.cosh(bg * t / vt))
+        assert np.abs((50 - z) - exact).max() <= 5e-4 * exact[-1]
 
 
 def test_uniform_wind_drift_matches_relaxation():
@@ -79,10 +97,11 @@ def test_uniform_wind_drift_matches_relaxation():
     ux = v[:, 0]
     # Horizontal velocity relaxes to the wind as the reference does, within 2 % of U.
     assert np.abs(ux - ref_at_t).max() <= 0.02 * uw
-    # The lag behind the wind (U t - x) matches within 3 %.
+    # The lag behind the wind (U t - x) matches within 1 %: the drag's sub-steps are second order
+    # (a first-order step at a tenth of the relaxation time was 2-3 % off).
     lag = uw * t[-1] - x[-1, 0]
     ref_lag = uw * ref_t[-1] - ref_x[-1]
-    assert lag == pytest.approx(ref_lag, rel=0.03)
+    assert lag == pytest.approx(ref_lag, rel=0.01)
     # Late times: the closed form of the quadratic-drag relaxation bounds w_x from above.
     assert ux[-1] <= uw and ux[-1] > 0.95 * uw
 

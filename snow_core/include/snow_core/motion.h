@@ -8,9 +8,9 @@
 ///   F_down/m = (1 - rho_air/rho_snow) g                      (eq. 3.3 + 3.4 = 3.7)
 ///   F_drag/m = k |w| w,  w = u_wind - u,  k = |g| / u_max^2   (eq. 3.5)
 /// so the flake radius cancels and the still-air terminal speed is u_max sqrt(1 - rho_air/rho).
-/// Drag is integrated fully implicitly (backward Euler, solved in closed form), which is
-/// unconditionally stable and never overshoots the terminal velocity; the drag step is
-/// sub-cycled to <= 0.1 of the relaxation time for accuracy, which costs no field lookups.
+/// Drag is integrated by the implicit midpoint rule (solved in closed form) in sub-steps of at
+/// most half the relaxation time: second order, its fixed point the exact terminal velocity,
+/// never overshooting it, and the sub-steps cost no field lookups.
 /// Lift is the circular velocity of eq. 3.6 in the plane normal to gravity, with
 /// C_vel = |w|/|u| capped at 1 (a package at rest gets no lift instead of an infinite one).
 
@@ -66,8 +66,8 @@ Vec3d acceleration(const MotionModel& model, const Flyer& f, const Vec3d& uWind)
 /// Largest step of eq. 3.18 (with |u| + |u_circular|), capped by model.maxTimeStep.
 double flightTimeStep(const MotionModel& model, const Flyer& f, const Vec3d& uWind);
 
-/// Advance the flyer by @a dt in the (locally constant) wind @a uWind: eq. 3.8-3.10 with
-/// implicit drag. Updates x, u, t and angle.
+/// Advance the flyer by @a dt in the (locally constant) wind @a uWind: eq. 3.8-3.10 with the
+/// drag integrated by the implicit midpoint rule. Updates x, u, t and angle.
 void flightStep(const MotionModel& model, Flyer& f, const Vec3d& uWind, double dt);
 
 /// Refresh the turbulent fluctuation (random walk from k, as OpenFOAM's
