@@ -106,16 +106,18 @@ bool PackageMover::trapped(Package& pk, Event& ev) const {
 }
 
 void PackageMover::advance(Package& pk, UnionField& field, Event& ev) const {
+  PhiAt last;
   for (;;) {
-    const bool ended = pk.flying() ? fly(pk, field, ev) : slide(pk, field, ev);
+    const bool ended = pk.flying() ? fly(pk, field, last, ev) : slide(pk, field, ev);
     if (ended) return;
   }
 }
 
-bool PackageMover::fly(Package& pk, UnionField& field, Event& ev) const {
+bool PackageMover::fly(Package& pk, UnionField& field, PhiAt& last, Event& ev) const {
   Flyer& f = pk.f;
   if (outOfBounds(pk, p_.maxFlightSteps, ev) || trapped(pk, ev)) return true;
-  if (field.phi(f.x) < 0.0) {
+  const double here = last.valid && last.x == f.x ? last.phi : field.phi(f.x);
+  if (here < 0.0) {
     // The snow grew around a package in flight: lift it out against gravity, then snap.
     int n = 0;
     while (field.phi(f.x) < -(w_ - dx_) && n++ < 100000) f.x -= down_ * dx_;
@@ -132,6 +134,7 @@ bool PackageMover::fly(Package& pk, UnionField& field, Event& ev) const {
   const Vec3d prev = f.x;
   flightStep(model_, f, uw, dt);
   const double phi = field.phi(f.x);
+  last = PhiAt{f.x, phi, true};
   if (phi >= beta_) return false;
   if (!(phi < 0.0) && !(field.grad(f.x).dot(f.x - prev) < 0.0)) return false;
   Vec3d xc = f.x;

@@ -52,8 +52,15 @@ class PackageMover {
   double bandWidth() const { return w_; }  ///< halfWidth voxels [m]
 
  private:
+  /// The union phi last read at a point: a flight step ends where the next one starts, and
+  /// the field is frozen for the whole advance, so that value needs no second read.
+  struct PhiAt {
+    Vec3d x{0.0};
+    double phi = 0.0;
+    bool valid = false;
+  };
   /// One flight / slide step; true when the advance ended (@a ev filled).
-  bool fly(Package& pk, UnionField& field, Event& ev) const;
+  bool fly(Package& pk, UnionField& field, PhiAt& last, Event& ev) const;
   bool slide(Package& pk, UnionField& field, Event& ev) const;
   bool snap(UnionField& field, Vec3d& x) const;
   bool escape(UnionField& field, Vec3d& x) const;
