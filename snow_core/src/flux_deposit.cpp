@@ -297,7 +297,7 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
       if (redistance) {
         // Re-distance what the pass wrote and its 26 neighbours; phi - h is already close to
         // a distance there, so the first-order upwind gradient and one Euler step an iteration
-        // do (WENO5 and RK2 cost a quarter more of the updates).
+        // do (with WENO5 and RK2 the updates took about a third longer).
         openvdb::tools::dilateActiveValues(mask.tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
                                            openvdb::tools::IGNORE_TILES);
         openvdb::tools::LevelSetTracker<FloatGrid> tracker(*snow[o]);
