@@ -6,11 +6,13 @@ Prints a summary and writes benchmarks/results/core_sphere.json (core_sphere_qui
 --quick, so a quick run never replaces the full figures). Run:
     python3 -m benchmarks.bench_core_sphere [--quick]
         [--temperature T] [--avalanche-depth D] [--no-scaling] [--deposition flux]
+        [--package-count N]
 --temperature runs saturation at T only, --avalanche-depth sets StageParams.avalanche_depth
 (0 turns the angle-of-repose relaxation off), --no-scaling skips the update-cost part,
 --deposition sets StageParams.deposition (package, the default, or flux: the same packages,
-their snow grown as one layer a sub-step); any of them writes core_sphere_<options>.json
-instead.
+their snow grown as one layer a sub-step), --package-count sets StageParams.package_count
+(flux: N lighter packages a stage carry the same snowfall); any of them writes
+core_sphere_<options>.json instead.
 """
 
 from __future__ import annotations
@@ -39,12 +41,14 @@ def scene_at(voxel: float, ground_half: float = 1.6) -> sc.Scene:
 
 AVALANCHE_DEPTH = sc.StageParams().avalanche_depth
 DEPOSITION = sc.StageParams().deposition
+PACKAGE_COUNT = 0
 
 
 def params(volume: float, stage: int, voxel: float, temperature: float, radius: float):
     p = sc.StageParams()
     p.avalanche_depth = AVALANCHE_DEPTH
     p.deposition = DEPOSITION
+    p.package_count = PACKAGE_COUNT
     p.temperature = temperature
     p.volume = volume
     p.stage = stage
@@ -171,26 +175,31 @@ def option(name: str, kind: type = float):
 
 
 def main() -> None:
-    global AVALANCHE_DEPTH, DEPOSITION
+    global AVALANCHE_DEPTH, DEPOSITION, PACKAGE_COUNT
     quick = "--quick" in sys.argv
     only, depth = option("--temperature"), option("--avalanche-depth")
     deposition = option("--deposition", str)
+    count = option("--package-count", int)
     scaling = "--no-scaling" not in sys.argv
     tag = "".join(
         [f"_T{only:g}" if only is not None else "", f"_av{depth:g}" if depth is not None else ""]
         + ([f"_{deposition}"] if deposition is not None else [])
+        + ([f"_n{count}"] if count is not None else [])
         + ([] if scaling else ["_noscaling"])
     )
     if depth is not None:
         AVALANCHE_DEPTH = depth
     if deposition is not None:
         DEPOSITION = deposition
+    if count is not None:
+        PACKAGE_COUNT = count
     voxel, radius = 2.0 / 128, 0.05
     print(f"snow_core {sc.openvdb_version()}: sphere r=1 m, voxel {voxel:.4f} m (128^3 effective)")
     result = {
         "openvdb": sc.openvdb_version(),
         "avalanche_depth": AVALANCHE_DEPTH,
         "deposition": DEPOSITION,
+        "package_count": PACKAGE_COUNT,
         "load_average": list(os.getloadavg()),
         "saturation": [],
         "update_scaling": [],

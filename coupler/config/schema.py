@@ -274,7 +274,14 @@ class Packages:
         "voxels",
         "flux: radius of the kernel the settled snow is spread over",
     )
-    sub_steps: int = key("subSteps", 4, Integer(1, 64), "", "flux: level-set growths a stage")
+    sub_steps: int = key(
+        "subSteps",
+        4,
+        Integer(1, 64),
+        "",
+        "flux: level-set growths a stage, at least (more when the snowfall is over half a voxel "
+        "a growth)",
+    )
 
 
 @dataclass(frozen=True)

@@ -255,7 +255,7 @@ void bindStage(nb::module_& m) {
       .def_rw("deposition", &StageParams::deposition,
               "'package': every valid collision writes its f_c shape (thesis); 'flux': what "
               "settles in a sub-step grows the level set as one smoothed layer")
-      .def_rw("sub_steps", &StageParams::subSteps, "flux: level-set growths a stage")
+      .def_rw("sub_steps", &StageParams::subSteps, "flux: level-set growths a stage, at least")
       .def_rw("batches", &StageParams::batches,
               "flux: independent package batches of the error estimate")
       .def_rw("kernel_radius", &StageParams::kernelRadius,

@@ -61,6 +61,7 @@ void StageRunner::setUp() {
   nEmit_ = p_.volume > 0.0 ? uint64_t(std::ceil(p_.volume / vPkg - 1e-9)) : 0;
   if (p_.flux() && p_.volume > 0.0 && p_.packageCount > 0) nEmit_ = p_.packageCount;
   nAsked_ = nEmit_;
+  steps_ = p_.flux() ? fluxSteps() : 1;
   if (p_.flux() && p_.volume > 0.0 && p_.targetError > 0.0) nEmit_ = std::max(nEmit_, pilotFloor());
   pkgVolume_ = nEmit_ > 0 ? p_.volume / double(nEmit_) : 0.0;
   batches_ = p_.flux() ? p_.batches : 1;

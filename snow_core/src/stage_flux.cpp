@@ -17,12 +17,12 @@ void StageRunner::runFlux() {
   // Rounds: a share of the packages traced against the frozen snow, then one growth. After the
   // last share, at most kSettleRounds settle what the angle-of-repose relaxation shed and the
   // crumbs; a closing round without relaxation settles the last slides, and the crumbs left
-  // then are packed where they are. So a stage takes at most subSteps + kSettleRounds + 1
+  // then are packed where they are. So a stage takes at most steps_ + kSettleRounds + 1
   // growths, each of a bounded number of passes (flux_deposit.h), and every round's tracing
   // ends (a rest's slide packages are packed after maxGenerations).
   constexpr int kSettleRounds = 8;
   const size_t size = std::max<size_t>(size_t(p_.updateEvery), 4096);
-  const int steps = p_.subSteps, closing = steps + kSettleRounds;
+  const int steps = steps_, closing = steps + kSettleRounds;
   std::vector<uint32_t> batch;
   for (int round = 0; round <= closing; ++round) {
     const uint64_t total = nEmit_ + nEntrain_;
@@ -69,6 +69,20 @@ void StageRunner::adaptPackageCount() {
   nEmit_ = total;
 }
 
+int StageRunner::fluxSteps() const {
+  // A growth thicker than the band's half width piles what it cannot spread (flux_deposit.h),
+  // and a pile is written package by package: a deep snowfall (ten voxels a stage on `flat`
+  // piled 43 % of its snow in four growths) takes more, thinner growths instead, each of about
+  // two passes of the level set.
+  constexpr double kLayerPerGrowth = 0.5;
+  constexpr int kMaxSteps = 256;
+  const double area = vec(p_.sourceU).cross(vec(p_.sourceV)).length();
+  if (!(area > 0.0) || !(p_.volume > 0.0)) return p_.subSteps;
+  const double layer = p_.volume / area / scene_.voxelSize();  // voxels
+  const double need = std::ceil(layer / kLayerPerGrowth);
+  return std::max(p_.subSteps, int(std::min(need, double(kMaxSteps))));
+}
+
 uint64_t StageRunner::pilotFloor() const {
   // The stage's first count, of which the pilot carries 1/subSteps. n packages of equal volume
   // in a cell read a relative error of about 1/sqrt(n) (Poisson), so the stage needs about
@@ -80,7 +94,7 @@ uint64_t StageRunner::pilotFloor() const {
   const double area = vec(p_.sourceU).cross(vec(p_.sourceV)).length();
   const double cells = area / (p_.errorCell * p_.errorCell);
   const double poisson = cells / (p_.targetError * p_.targetError);
-  const double floor = std::max(kPilotPerCell * cells * double(p_.subSteps), poisson);
+  const double floor = std::max(kPilotPerCell * cells * double(steps_), poisson);
   return uint64_t(std::min(std::ceil(floor), double(p_.maxPackages)));
 }
 

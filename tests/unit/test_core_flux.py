@@ -62,6 +62,23 @@ def test_flat_layer_is_uniform_and_holds_its_volume(voxels):
     assert stats.subSteps >= 4 and stats.growthPasses >= stats.subSteps
 
 
+def test_a_deep_snowfall_grows_in_thin_layers_instead_of_piling():
+    # Ten voxels in one stage with the default 4 sub-steps: each growth would lay 2.5 voxels,
+    # and its noisy thick spots above the band's half width would be piled package by package
+    # (30 % of this snowfall was). The stage takes a growth per half voxel instead.
+    voxel = 0.03
+    scene, stats, area, before = flat_scene(10 * voxel, voxel=voxel)
+    assert stats.subSteps >= 20
+    assert stats.piled < 0.01 * stats.emitted
+    assert closes(stats) < 1e-3
+    brought = stats.emitted - stats.left - stats.discarded
+    assert scene.snow_volume() - before == pytest.approx(brought, rel=0.01)
+    d = scene.depth_raster((-0.4, -0.39), 0.01, 80, 80)
+    cells = d.reshape(4, 20, 4, 20).mean(axis=(1, 3))
+    assert cells.std() / cells.mean() < 0.025, cells  # the flat fixture's bound, as above
+    assert (d > 0).mean() == 1.0
+
+
 def test_a_shadow_edge_is_no_wider_than_the_kernel_and_two_voxels():
     # Windless, no lift: packages fall straight down from a source whose edge is x = 0, so
     # the snow's own edge is a step there and all its width is the deposition's. The kernel
@@ -102,9 +119,10 @@ def test_flux_sphere_holds_the_slope_bound_and_closes():
     p = flux_params(0.2, (-0.5, -0.5, 1.2), (1, 0, 0), (0, 1, 0), 40000, temperature=-8.0)
     stats = scene.run_stage(CALM, p)
     assert closes(stats) < 1e-3
-    # The stage ends: the sub-steps, at most 8 rounds that settle what the relaxation sheds,
+    # The stage ends: the traced shares' growths (0.2 m³ of snowfall over the 1 m square is 10
+    # voxels, half a voxel a growth), at most 8 rounds that settle what the relaxation sheds,
     # and one closing round.
-    assert stats.subSteps <= p.sub_steps + 9
+    assert stats.subSteps <= max(p.sub_steps, 20) + 9
     assert stats.maxSlopeDeg <= 90 - stats.thetaAORDeg + 5
     # What slides off the sphere crowds at its foot: more than the band's half width a growth
     # there is piled, so a layer is at most 3 voxels, 4 one-voxel passes with rounding, and

@@ -86,6 +86,9 @@ class StageRunner {
   /// Flux with a target error: the fewest packages a stage traces, so that its pilot sub-step
   /// can measure the error it has.
   uint64_t pilotFloor() const;
+  /// Flux: the stage's growths, subSteps or more, so that each grows the snowfall's mean
+  /// layer by at most half a voxel.
+  int fluxSteps() const;
   void adaptPackageCount();
   double relativeError(uint64_t& cells) const;
   void resolve(Package& pk, Event& ev);
@@ -101,6 +104,7 @@ class StageRunner {
   double vMin_ = 0;
   std::vector<std::array<double, 2>> spawnOffset_;  // random shift of each batch's sequence
   int batches_ = 1;
+  int steps_ = 1;           // flux: growths of the traced shares (fluxSteps)
   double pkgVolume_ = 0;    // volume of a source package
   double snowfallOut_ = 0;  // snowfall volume emitted so far (a target error resizes packages)
   double snowfallSq_ = 0;   // the sum of its packages' squared volumes

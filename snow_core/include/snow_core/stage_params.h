@@ -54,7 +54,7 @@ struct StageParams {
   /// every valid collision writes its f_c shape, every updateEvery collisions) or "flux"
   /// (flux_deposition.h: what settles in a sub-step is gathered and grown as one layer).
   std::string deposition = "package";
-  int subSteps = 4;  ///< flux: growths a stage (a few more settle what the repose sheds)
+  int subSteps = 4;  ///< flux: growths a stage at least (a few more settle what the repose sheds)
   int batches = 4;   ///< flux: independent package batches (RNG streams, spawn shifts), >= 2
   double kernelRadius = 2.0;  ///< flux: support radius of the spreading kernel [voxels], (0, 3]
   uint64_t packageCount = 0;  ///< flux: packages a stage; 0: volume / package volume
