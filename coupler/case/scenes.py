@@ -114,10 +114,13 @@ def houses_scene() -> Scene:
             # 10-47 m downwind (less near the ground than the log law says), so the ground from
             # x = -15 to 25 sees an even snowfall only from a source reaching from -62 to 15 m
             # (docs/validation-houses.md).
+            # A 3 % error at 1 m: the open ground's 1 m blocks then scatter under 5 % (5 % read
+            # 6-7 %, docs/validation-houses.md).
             snowfall=Snowfall(
                 depth=0.1,
                 stages=3,
                 source=Source((-65, -12, 6), (80, 0, 0), (0, 24, 0)),
+                target_error=0.03,
             ),
             # Light packages grown as a layer: a snow cover, with its error (docs/deposition.md).
             packages=Packages(radius=0.1, min_slide_radius=0.05, deposition="flux", sub_steps=3),
