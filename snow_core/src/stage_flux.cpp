@@ -11,6 +11,8 @@ namespace snow {
 
 namespace {
 Vec3d vec(const std::array<double, 3>& a) { return Vec3d(a[0], a[1], a[2]); }
+/// The source rectangle's area [m^2].
+double sourceArea(const StageParams& p) { return vec(p.sourceU).cross(vec(p.sourceV)).length(); }
 }  // namespace
 
 void StageRunner::runFlux() {
@@ -71,12 +73,12 @@ void StageRunner::adaptPackageCount() {
 
 int StageRunner::fluxSteps() const {
   // A growth thicker than the band's half width piles what it cannot spread (flux_deposit.h),
-  // and a pile is written package by package: a deep snowfall (ten voxels a stage on `flat`
-  // piled 43 % of its snow in four growths) takes more, thinner growths instead, each of about
-  // two passes of the level set.
+  // and a pile is written package by package: a deep snowfall (ten voxels a stage on flat
+  // ground piled 43 % of its snow in four growths) takes more, thinner growths instead, each of
+  // about two passes of the level set.
   constexpr double kLayerPerGrowth = 0.5;
   constexpr int kMaxSteps = 256;
-  const double area = vec(p_.sourceU).cross(vec(p_.sourceV)).length();
+  const double area = sourceArea(p_);
   if (!(area > 0.0) || !(p_.volume > 0.0)) return p_.subSteps;
   const double layer = p_.volume / area / scene_.voxelSize();  // voxels
   const double need = std::ceil(layer / kLayerPerGrowth);
@@ -84,14 +86,14 @@ int StageRunner::fluxSteps() const {
 }
 
 uint64_t StageRunner::pilotFloor() const {
-  // The stage's first count, of which the pilot carries 1/subSteps. n packages of equal volume
+  // The stage's first count, of which the pilot carries 1/steps_. n packages of equal volume
   // in a cell read a relative error of about 1/sqrt(n) (Poisson), so the stage needs about
   // cells / target^2: with that count the pilot's packages weigh what the later ones will, and
   // its noise is its share of the target's. And at least kPilotPerCell a cell in the pilot: a
   // cell of a few packages, all of one batch, reads a relative error of exactly 1 whatever the
   // convergence.
   constexpr double kPilotPerCell = 16.0;
-  const double area = vec(p_.sourceU).cross(vec(p_.sourceV)).length();
+  const double area = sourceArea(p_);
   const double cells = area / (p_.errorCell * p_.errorCell);
   const double poisson = cells / (p_.targetError * p_.targetError);
   const double floor = std::max(kPilotPerCell * cells * double(steps_), poisson);
@@ -100,7 +102,7 @@ uint64_t StageRunner::pilotFloor() const {
 
 double StageRunner::relativeError(uint64_t& cells) const {
   // Snow-covered: a tenth of what the snowfall's mean depth puts in a cell.
-  const double area = vec(p_.sourceU).cross(vec(p_.sourceV)).length();
+  const double area = sourceArea(p_);
   const double c = p_.errorCell;
   const double covered = area > 0.0 ? 0.1 * p_.volume / area * c * c : 0.0;
   return snow::relativeError(flux_->settles(), c, covered, cells);
