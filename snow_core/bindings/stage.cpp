@@ -119,9 +119,12 @@ void bindStats(nb::module_& m) {
   stat("stray", &S::stray,
        "flux deposition: volume with no surface of its object in the kernel's reach, packed "
        "instead (part of packed)");
+  stat("deferred", &S::deferred,
+       "flux deposition: volume over a growth's thickness cap (the band's half width) where "
+       "settles crowd, summed over the growths it waited for before it was grown");
   stat("piled", &S::piled,
-       "flux deposition: volume over the layer's one-voxel thickness cap where settles crowd, "
-       "piled as f_c shapes where it settled (part of packed)");
+       "flux deposition: what was still over the cap in the stage's last growth, piled as f_c "
+       "shapes where it settled (part of packed)");
   stat("voxels", &S::voxels, "active voxels of all snow grids");
   stat("seconds", &S::seconds, "wall time of the stage [s]");
   stat("updateSeconds", &S::updateSeconds, "of which in level-set updates [s]");

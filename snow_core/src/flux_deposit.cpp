@@ -170,59 +170,99 @@ void chunkShares(const Spreader& sp, const DoubleGrid& first, double cap,
                     });
 }
 
-/// Thickness [m] per voxel of object @a o from its sources, summed in source order. With
-/// @a first (the same sources' uncapped layer), each source is scaled by its share within
-/// @a cap (chunkShares), which goes to @a share (left empty without). @a norms gets each
-/// source's interface norm, 0 for a stray (too little interface of its object in reach:
-/// h = V W / norm is unbounded as norm goes to 0, so it is packed instead); the volume laid
-/// is added to @a spread. The kernel lists are computed chunk by chunk and dropped: a
+/// Thickness [m] per voxel of object @a o from its sources, summed in source order. @a norms
+/// gets each source's interface norm, 0 for a stray (too little interface of its object in
+/// reach: h = V W / norm is unbounded as norm goes to 0, so it is packed instead); the volume
+/// laid is added to @a spread. The kernel lists are computed chunk by chunk and dropped: a
 /// sub-step's lists of all sources would not fit in memory.
 DoubleGrid::Ptr layObject(const Spreader& sp, const FloatGrid& own,
-                          const std::vector<FluxAccumulator::Source>& src, const DoubleGrid* first,
-                          double cap, std::vector<double>& share, std::vector<double>& norms,
-                          double& spread) {
+                          const std::vector<FluxAccumulator::Source>& src,
+                          std::vector<double>& norms, double& spread) {
   DoubleGrid::Ptr thick = DoubleGrid::create(0.0);
   DoubleGrid::Accessor hacc = thick->getAccessor();
   const size_t n = src.size();
   norms.assign(n, 0.0);
-  share.assign(first ? n : 0, 1.0);
   std::vector<std::vector<Weighted>> lists;
   for (size_t c0 = 0; c0 < n; c0 += kChunk) {
     const size_t c1 = std::min(n, c0 + kChunk);
     const std::vector<double> chunk = chunkWeights(sp, own, src, c0, c1, lists);
-    if (first) chunkShares(sp, *first, cap, chunk, c0, c1, lists, share);
     for (size_t i = c0; i < c1; ++i) {
       const double norm = chunk[i - c0];
       if (!(norm >= sp.minNorm)) continue;
       norms[i] = norm;
-      const double v = src[i].volume * (first ? share[i] : 1.0);
-      const double k = v / norm;
+      const double k = src[i].volume / norm;
       for (const Weighted& t : lists[i - c0])
         hacc.setValueOn(t.ijk, hacc.getValue(t.ijk) + k * t.weight);
-      spread += v;
+      spread += src[i].volume;
     }
   }
   return thick;
 }
 
+/// Scale the sources of @a thick (layObject's, with their @a norms) back to their shares
+/// within @a cap (chunkShares), which go to @a share: only the sources within the kernel's
+/// reach of a voxel over the cap change, so only they are weighed again, and what they take
+/// back is subtracted from @a thick and @a spread in source order.
+void capObject(const Spreader& sp, const FloatGrid& own,
+               const std::vector<FluxAccumulator::Source>& src, const std::vector<double>& norms,
+               double cap, DoubleGrid& thick, std::vector<double>& share, double& spread) {
+  openvdb::MaskGrid over(false);
+  {
+    openvdb::MaskGrid::Accessor m = over.getAccessor();
+    for (auto it = thick.cbeginValueOn(); it; ++it)
+      if (*it > cap) m.setValueOn(it.getCoord());
+  }
+  openvdb::tools::dilateActiveValues(over.tree(), sp.reach, openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                     openvdb::tools::IGNORE_TILES);
+  std::vector<FluxAccumulator::Source> near;
+  std::vector<size_t> index;
+  {
+    openvdb::MaskGrid::ConstAccessor m = over.getConstAccessor();
+    for (size_t i = 0; i < src.size(); ++i)
+      if (norms[i] > 0.0 && m.isValueOn(src[i].ijk)) {
+        near.push_back(src[i]);
+        index.push_back(i);
+      }
+  }
+  share.assign(src.size(), 1.0);
+  std::vector<double> nearShare(near.size(), 1.0);
+  DoubleGrid cut(0.0);
+  DoubleGrid::Accessor cacc = cut.getAccessor();
+  std::vector<std::vector<Weighted>> lists;
+  for (size_t c0 = 0; c0 < near.size(); c0 += kChunk) {
+    const size_t c1 = std::min(near.size(), c0 + kChunk);
+    const std::vector<double> chunk = chunkWeights(sp, own, near, c0, c1, lists);
+    chunkShares(sp, thick, cap, chunk, c0, c1, lists, nearShare);
+    for (size_t i = c0; i < c1; ++i) {
+      if (nearShare[i] == 1.0) continue;
+      const double back = near[i].volume * (1.0 - nearShare[i]);
+      const double k = back / chunk[i - c0];
+      for (const Weighted& t : lists[i - c0])
+        cacc.setValueOn(t.ijk, cacc.getValue(t.ijk) + k * t.weight);
+      spread -= back;
+    }
+  }
+  DoubleGrid::Accessor hacc = thick.getAccessor();
+  for (auto it = cut.cbeginValueOn(); it; ++it)
+    hacc.setValue(it.getCoord(), hacc.getValue(it.getCoord()) - *it);
+  for (size_t i = 0; i < near.size(); ++i) share[index[i]] = nearShare[i];
+}
+
 /// The layer of object @a o from its sources: spread, and where a voxel would grow by more
-/// than FluxSettings::thicknessCap, every source reaching it is scaled back (chunkShares) and
-/// the rest of its volume is piled where it settled.
-DoubleGrid::Ptr spreadObject(const Spreader& sp, const FloatGrid& own,
+/// than FluxSettings::thicknessCap, every source reaching it is scaled back (capObject) and
+/// the rest of its volume is left to the caller, where it settled raised by the layer there.
+DoubleGrid::Ptr spreadObject(const Spreader& sp, size_t object, const FloatGrid& own,
                              const std::vector<FluxAccumulator::Source>& src, FluxLayer& out) {
   std::vector<double> norms, share;
   double spread = out.spread;  // summed on in source order, as for one object
-  DoubleGrid::Ptr thick = layObject(sp, own, src, nullptr, 0.0, share, norms, spread);
+  DoubleGrid::Ptr thick = layObject(sp, own, src, norms, spread);
   const double cap = sp.s.thicknessCap;
   double top = 0.0;
   if (cap > 0.0)
     for (auto it = thick->cbeginValueOn(); it; ++it) top = std::max(top, *it);
-  if (top > cap) {
-    const DoubleGrid::Ptr first = thick;
-    spread = out.spread;
-    thick = layObject(sp, own, src, first.get(), cap, share, norms, spread);
-  }
+  if (top > cap) capObject(sp, own, src, norms, cap, *thick, share, spread);
   out.spread = spread;
+  DoubleGrid::ConstAccessor grown = thick->getConstAccessor();
   for (size_t i = 0; i < src.size(); ++i) {
     if (norms[i] == 0.0) {
       out.strayAt.push_back(src[i].at);
@@ -232,7 +272,10 @@ DoubleGrid::Ptr spreadObject(const Spreader& sp, const FloatGrid& own,
     }
     const double rest = share.empty() ? 0.0 : src[i].volume * (1.0 - share[i]);
     if (!(rest > 0.0)) continue;
-    out.pileAt.push_back(src[i].at);
+    // On the surface this layer makes: a later growth's kernel reaches it from there.
+    out.pileObject.push_back(object);
+    out.pileAt.push_back(src[i].at + src[i].normal * grown.getValue(src[i].ijk));
+    out.pileNormal.push_back(src[i].normal);
     out.pileVolume.push_back(rest);
     out.piled += rest;
   }
@@ -243,6 +286,28 @@ DoubleGrid::Ptr spreadObject(const Spreader& sp, const FloatGrid& own,
 /// distance to within |grad h|^2 / 2, and h varies by less than itself over the kernel.
 constexpr double kThinLayer = 0.1;
 
+/// |grad phi| at @a c for a front moving by @a step (> 0: out of the snow), by Godunov's
+/// first-order upwind rule, so that phi - step |grad phi| moves the interface by step also
+/// where phi is no longer a distance (after a few growths on rough snow |grad phi| near the
+/// interface reads 0.75-0.96, and phi - step moved it a seventh too far) and at a kink. 1
+/// where a neighbour is off the band: there phi is the band's clamp, not a distance.
+double upwindGradient(const FloatGrid::ConstAccessor& a, const Coord& c, double step, double dx) {
+  if (!a.isValueOn(c)) return 1.0;
+  const double p = a.getValue(c);
+  double g2 = 0.0;
+  for (int axis = 0; axis < 3; ++axis) {
+    Coord lo = c, hi = c;
+    lo[axis] -= 1;
+    hi[axis] += 1;
+    if (!a.isValueOn(lo) || !a.isValueOn(hi)) return 1.0;
+    const double back = (p - a.getValue(lo)) / dx, fore = (a.getValue(hi) - p) / dx;
+    const double d = step > 0.0 ? std::max(std::max(back, 0.0), -std::min(fore, 0.0))
+                                : std::max(-std::min(back, 0.0), std::max(fore, 0.0));
+    g2 += d * d;
+  }
+  return std::sqrt(g2);
+}
+
 /// phi <- phi - scale h in passes: each writes at most @a maxPass [m] of what every voxel still
 /// has to grow (a voxel thinner than that is done in the first pass, and later passes touch
 /// only the thicker ones), re-distances what it wrote and its neighbours, and bounds the result
@@ -252,6 +317,7 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
                const std::vector<DoubleGrid::Ptr>& thick, double scale, double maxPass,
                bool redistance) {
   const float fw = float(snow[0]->background());
+  const double dx = snow[0]->voxelSize()[0];
   int passes = 0;
   for (size_t o = 0; o < snow.size(); ++o) {
     if (!thick[o]) continue;
@@ -264,6 +330,7 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
       at.push_back(it.getCoord());
       left.push_back(*it * scale);
     }
+    std::vector<double> grad(at.size(), 1.0);  // |grad phi| of a pass (upwindGradient)
     FloatGrid::Accessor a = snow[o]->getAccessor();
     FloatGrid::ConstAccessor sa = solids[o]->getConstAccessor();
     auto bound = [&](const Coord& c) {
@@ -281,6 +348,13 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
       more = false;
       openvdb::MaskGrid mask(false);
       openvdb::MaskGrid::Accessor m = mask.getAccessor();
+      // Each voxel's gradient on the field as the pass found it (in parallel: reads only).
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, at.size(), 4096),
+                        [&](const tbb::blocked_range<size_t>& r) {
+                          FloatGrid::ConstAccessor ra = snow[o]->getConstAccessor();
+                          for (size_t i = r.begin(); i < r.end(); ++i)
+                            if (left[i] != 0.0) grad[i] = upwindGradient(ra, at[i], left[i], dx);
+                        });
       for (size_t i = 0; i < at.size(); ++i) {
         if (left[i] == 0.0) continue;
         const double step = std::clamp(left[i], -maxPass, maxPass);
@@ -290,7 +364,7 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
         // Written voxels stay active until the re-distancing and bound() have seen them: an
         // interior tile value here would be frozen, however far its neighbours are out (a
         // column of snow a voxel wide, which neither the tracker nor the relaxation reads).
-        const float nv = float(double(a.getValue(c)) - step);
+        const float nv = float(double(a.getValue(c)) - step * grad[i]);
         if (nv < fw) a.setValueOn(c, std::max(nv, -fw));
         m.setValueOn(c);
       }
@@ -323,7 +397,7 @@ FluxLayer spreadFlux(const std::vector<FloatGrid*>& snow, const FluxAccumulator&
   const Spreader sp(snow, s, acc.voxelSize());
   for (size_t o = 0; o < snow.size(); ++o) {
     const std::vector<FluxAccumulator::Source> src = acc.sources(o);
-    if (!src.empty()) out.thickness[o] = spreadObject(sp, *snow[o], src, out);
+    if (!src.empty()) out.thickness[o] = spreadObject(sp, o, *snow[o], src, out);
   }
   // The region: the voxels with a thickness and their 26 neighbours, in the tree's order.
   openvdb::MaskGrid region(false);
@@ -340,25 +414,39 @@ FluxLayer spreadFlux(const std::vector<FloatGrid*>& snow, const FluxAccumulator&
   return out;
 }
 
-FluxGrowth growLayer(const std::vector<FloatGrid*>& snow,
-                     const std::vector<const FloatGrid*>& solids, const FluxLayer& layer,
-                     double maxPass, double scale) {
-  FluxGrowth out;
-  if (snow.empty() || layer.region.empty() || scale == 0.0) return out;
+double regionVolume(const std::vector<FloatGrid*>& snow, const FluxLayer& layer) {
+  if (snow.empty() || layer.region.empty()) return 0.0;
+  // Chunks of the region summed in parallel, then in order: the same sum on any thread count.
+  constexpr size_t kVolumeChunk = size_t(1) << 15;
   const double dx = snow[0]->voxelSize()[0];
   const std::vector<const FloatGrid*> grids(snow.begin(), snow.end());
-  auto unionVolume = [&]() {
+  const size_t n = layer.region.size(), chunks = (n + kVolumeChunk - 1) / kVolumeChunk;
+  std::vector<double> part(chunks, 0.0);
+  tbb::parallel_for(size_t(0), chunks, [&](size_t k) {
     UnionField uni(grids, dx);
     double v = 0.0;
-    for (const Coord& c : layer.region) v += rampHeaviside(uni.voxel(c), dx);
-    return v * dx * dx * dx;
-  };
-  const double before = unionVolume();
+    for (size_t i = k * kVolumeChunk; i < std::min(n, (k + 1) * kVolumeChunk); ++i)
+      v += rampHeaviside(uni.voxel(layer.region[i]), dx);
+    part[k] = v;
+  });
+  double v = 0.0;
+  for (double x : part) v += x;
+  return v * dx * dx * dx;
+}
+
+FluxGrowth growLayer(const std::vector<FloatGrid*>& snow,
+                     const std::vector<const FloatGrid*>& solids, const FluxLayer& layer,
+                     double maxPass, double before, double scale) {
+  FluxGrowth out;
+  out.volume = before;
+  if (snow.empty() || layer.region.empty() || scale == 0.0) return out;
+  const double dx = snow[0]->voxelSize()[0];
   // Bounded: the thickest voxel is finite (spreadFlux's area floor), so are the passes.
   const double thickest = std::fabs(scale) * layer.maxThickness;
   out.passes = growPasses(snow, solids, layer.thickness, scale, std::max(maxPass, 1e-3 * dx),
                           thickest > kThinLayer * dx);
-  out.gain = unionVolume() - before;
+  out.volume = regionVolume(snow, layer);
+  out.gain = out.volume - before;
   return out;
 }
 

@@ -48,14 +48,14 @@ void FluxDeposition::settle(const Package& pk, const Event& ev) {
   lastNormal_ = ev.normal;
 }
 
-void FluxDeposition::update(bool relax) {
+void FluxDeposition::update(bool closing) {
   if (acc_.empty()) return;
   const auto t0 = Clock::now();
   FluxLayer layer;
   FluxGrowth g;
   arena_.execute([&] {
     layer = spreadFlux(snows_, acc_, settings_);
-    g = growLayer(snows_, solids_, layer, settings_.maxPass);
+    g = growLayer(snows_, solids_, layer, settings_.maxPass, regionVolume(snows_, layer));
   });
   const double placed = layer.spread;
   double gained = g.gain;
@@ -66,7 +66,8 @@ void FluxDeposition::update(bool relax) {
                    std::fabs(placed - gained) > kCorrectionTolerance * placed;
        ++it) {
     const double scale = (placed - gained) / placed;
-    arena_.execute([&] { g = growLayer(snows_, solids_, layer, settings_.maxPass, scale); });
+    arena_.execute(
+        [&] { g = growLayer(snows_, solids_, layer, settings_.maxPass, g.volume, scale); });
     gained += g.gain;
     stats_.growthPasses += uint64_t(g.passes);
   }
@@ -79,10 +80,18 @@ void FluxDeposition::update(bool relax) {
     stats_.stray += layer.strayVolume[i];
     packages_.pack(layer.strayVolume[i], layer.strayAt[i]);
   }
-  stats_.piled += layer.piled;
-  for (size_t i = 0; i < layer.pileVolume.size(); ++i)
-    packages_.pack(layer.pileVolume[i], layer.pileAt[i]);
-  if (relax && p_.avalancheDepth > 0.0)
+  // Where settles crowded past the cap, the rest waits for the next growth, which starts from
+  // the surface this one raised: a drift at a wall's foot builds up layer by layer, as the
+  // level set can hold it. Piled as f_c shapes only when no growth follows.
+  for (size_t i = 0; i < layer.pileVolume.size(); ++i) {
+    if (closing) {
+      packages_.pack(layer.pileVolume[i], layer.pileAt[i]);
+      continue;
+    }
+    acc_.add(layer.pileObject[i], layer.pileAt[i], layer.pileNormal[i], layer.pileVolume[i]);
+  }
+  (closing ? stats_.piled : stats_.deferred) += layer.piled;
+  if (!closing && p_.avalancheDepth > 0.0)
     for (const auto& r : packages_.avalanche()) settles_.add(r.at, -r.volume, -1);
   ++stats_.updates;
   ++stats_.subSteps;

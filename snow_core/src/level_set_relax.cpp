@@ -2,6 +2,7 @@
 // LocalLevelSetUpdater::relax in level_set_update.h.
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <cmath>
@@ -56,7 +57,7 @@ std::vector<Coord> coneReach(const Vec3d& up, double tanA, double height, double
 std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::relax(
     const std::vector<const FloatGrid*>& solids, const Vec3d& down, double alphaRad,
     double triggerRad, double height, double cell) {
-  std::sort(recent_.begin(), recent_.end());
+  tbb::parallel_sort(recent_.begin(), recent_.end());
   recent_.erase(std::unique(recent_.begin(), recent_.end()), recent_.end());
   if (recent_.empty() || solids.size() != grids_.size()) {
     recent_.clear();
@@ -74,7 +75,7 @@ std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::relax(
   eval.reserve(seeds.size() * reach.size());
   for (const Coord& q : seeds)
     for (const Coord& o : reach) eval.push_back(q + o);
-  std::sort(eval.begin(), eval.end());
+  tbb::parallel_sort(eval.begin(), eval.end());
   eval.erase(std::unique(eval.begin(), eval.end()), eval.end());
   // Read the frozen field, then write.
   const std::vector<Change> changes = coneErosion(eval, cone);
@@ -89,23 +90,32 @@ std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::relax(
   return out;
 }
 
-std::vector<Coord> LocalLevelSetUpdater::steepVoxels(const Vec3d& up, double cosT) {
+std::vector<Coord> LocalLevelSetUpdater::steepVoxels(const Vec3d& up, double cosT) const {
   // Interface voxels steeper than the bound (central-difference normal, the one the collision
   // test and the slope measure read), facing up or not: a vertical or overhanging face of snow
   // (a deposit hanging over a solid's edge) has air under it, and is cut back like any other.
   // A solid's own faces are interface voxels too, but the erosion never goes below a solid.
-  auto uni = [&](const Coord& c) { return others(acc_.size(), c); };
+  // Chunks of the sorted recent voxels in parallel, joined in order: the same seeds on any
+  // thread count.
+  constexpr size_t kChunk = size_t(1) << 14;
+  const std::vector<const FloatGrid*> cgrids(grids_.begin(), grids_.end());
+  const size_t n = recent_.size(), chunks = (n + kChunk - 1) / kChunk;
+  std::vector<std::vector<Coord>> part(chunks);
+  tbb::parallel_for(size_t(0), chunks, [&](size_t k) {
+    UnionField uni(cgrids, dx_);
+    for (size_t i = k * kChunk; i < std::min(n, (k + 1) * kChunk); ++i) {
+      const Coord& c = recent_[i];
+      if (!(std::fabs(uni.voxel(c)) < dx_)) continue;
+      const Vec3d g(uni.voxel(c.offsetBy(1, 0, 0)) - uni.voxel(c.offsetBy(-1, 0, 0)),
+                    uni.voxel(c.offsetBy(0, 1, 0)) - uni.voxel(c.offsetBy(0, -1, 0)),
+                    uni.voxel(c.offsetBy(0, 0, 1)) - uni.voxel(c.offsetBy(0, 0, -1)));
+      const double gl = g.length();
+      if (!(gl > 1e-9)) continue;
+      if (g.dot(up) / gl < cosT) part[k].push_back(c);
+    }
+  });
   std::vector<Coord> seeds;
-  for (const Coord& c : recent_) {
-    if (!(std::fabs(uni(c)) < dx_)) continue;
-    const Vec3d g(uni(c.offsetBy(1, 0, 0)) - uni(c.offsetBy(-1, 0, 0)),
-                  uni(c.offsetBy(0, 1, 0)) - uni(c.offsetBy(0, -1, 0)),
-                  uni(c.offsetBy(0, 0, 1)) - uni(c.offsetBy(0, 0, -1)));
-    const double gl = g.length();
-    if (!(gl > 1e-9)) continue;
-    const double nu = g.dot(up) / gl;
-    if (nu < cosT) seeds.push_back(c);
-  }
+  for (const auto& q : part) seeds.insert(seeds.end(), q.begin(), q.end());
   return seeds;
 }
 

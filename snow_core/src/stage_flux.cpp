@@ -17,11 +17,12 @@ double sourceArea(const StageParams& p) { return vec(p.sourceU).cross(vec(p.sour
 
 void StageRunner::runFlux() {
   // Rounds: a share of the packages traced against the frozen snow, then one growth. After the
-  // last share, at most kSettleRounds settle what the angle-of-repose relaxation shed and the
-  // crumbs; a closing round without relaxation settles the last slides, and the crumbs left
-  // then are packed where they are. So a stage takes at most steps_ + kSettleRounds + 1
-  // growths, each of a bounded number of passes (flux_deposit.h), and every round's tracing
-  // ends (a rest's slide packages are packed after maxGenerations).
+  // last share, at most kSettleRounds settle what the angle-of-repose relaxation shed, the
+  // crumbs and what crowded past a growth's cap (flux_deposition.h); a closing round without
+  // relaxation settles the last slides, and the crumbs left then are packed where they are. So a
+  // stage takes at most steps_ + kSettleRounds + 1 growths, each of a bounded number of passes
+  // (flux_deposit.h), and every round's tracing ends (a rest's slide packages are packed after
+  // maxGenerations).
   constexpr int kSettleRounds = 8;
   const size_t size = std::max<size_t>(size_t(p_.updateEvery), 4096);
   const int steps = steps_, closing = steps + kSettleRounds;
@@ -37,9 +38,10 @@ void StageRunner::runFlux() {
       report(false);
     }
     if (round + 1 < steps && p_.targetError > 0.0) adaptPackageCount();
-    flux_->update(round < closing);
+    flux_->update(round == closing);
     report(false);
-    if (emitted_ < nEmit_ + nEntrain_ || !queue_.empty() || round == closing) continue;
+    if (emitted_ < nEmit_ + nEntrain_ || !queue_.empty() || flux_->pending() || round == closing)
+      continue;
     deposition_->releaseCrumbs();
     if (!queue_.empty()) continue;
     break;

@@ -64,8 +64,8 @@ def test_flat_layer_is_uniform_and_holds_its_volume(voxels):
 
 def test_a_deep_snowfall_grows_in_thin_layers_instead_of_piling():
     # Ten voxels in one stage with the default 4 sub-steps: each growth would lay 2.5 voxels,
-    # and its noisy thick spots above the band's half width would be piled package by package
-    # (30 % of this snowfall was). The stage takes a growth per half voxel instead.
+    # and its noisy thick spots (30 % of this snowfall) would be over the band's half width, to
+    # be grown in the settle rounds or piled. The stage takes a growth per half voxel instead.
     voxel = 0.03
     scene, stats, area, before = flat_scene(10 * voxel, voxel=voxel)
     assert stats.subSteps >= 20
@@ -125,9 +125,11 @@ def test_flux_sphere_holds_the_slope_bound_and_closes():
     assert stats.subSteps <= max(p.sub_steps, 20) + 9
     assert stats.maxSlopeDeg <= 90 - stats.thetaAORDeg + 5
     # What slides off the sphere crowds at its foot: more than the band's half width a growth
-    # there is piled, so a layer is at most 3 voxels, 4 one-voxel passes with rounding, and
-    # so is each of its 3 corrections.
-    assert stats.piled > 0.0
+    # there waits for the next growth, so a layer is at most 3 voxels, 4 one-voxel passes with
+    # rounding, and so is each of its 3 corrections. The settle rounds grow what waits (up to
+    # 3 voxels each), so next to nothing is left to pile as f_c shapes at the end.
+    assert stats.deferred > 0.0
+    assert stats.piled < 0.01 * stats.deferred
     assert stats.growthPasses <= 16 * stats.subSteps
     brought = stats.emitted - stats.left - stats.discarded
     assert scene.snow_volume() - before == pytest.approx(brought, rel=0.03)

@@ -20,7 +20,8 @@
 ///
 /// Crowding: a voxel whose summed h would pass FluxSettings::thicknessCap H has every source
 /// c reaching it scaled by s_c = min(1, H / max_t h_t) over c's footprint, which bounds every
-/// voxel by H; the rest (1 - s_c) V_c is piled by the caller as a stable shape.
+/// voxel by H; the rest (1 - s_c) V_c goes back to the caller, which grows it in a later
+/// sub-step from the raised surface (flux_deposition.h).
 ///
 /// Growth: phi <- phi - h in passes, each writing at most FluxSettings::maxPass of what a voxel
 /// still has to grow (so the thin parts of a layer are done in the first pass and later passes
@@ -73,9 +74,9 @@ struct FluxSettings {
   double maxPass = 0.0;       ///< the thickest layer [m] one pass adds before re-distancing
   /// The most [m] one sub-step's layer lays on a voxel (0: no bound). Where settles crowd
   /// (the foot of a wall, the crease below a sphere), the sources reaching an over-thick voxel
-  /// are scaled back and the rest of their volume is piled where it settled, as the
-  /// per-package deposition builds a drift, rather than stacked into a column the repose
-  /// relaxation then has to cut down again.
+  /// are scaled back and the rest of their volume is left for a later growth, so a drift
+  /// builds up layer by layer rather than as a column the repose relaxation then has to cut
+  /// down again, and no layer reaches past the band the growth can write.
   double thicknessCap = 0.0;
   /// The repose rule: a voxel holds snow only where its normal n has n . up >= minUp
   /// (sin theta_AOR: no steeper than the angle of repose); snow is spread over those only.
@@ -95,9 +96,11 @@ struct FluxLayer {
   /// down): the caller packs them. Position and normal in world units.
   std::vector<Vec3d> strayAt, strayNormal;
   std::vector<double> strayVolume;
-  /// The volume over FluxSettings::thicknessCap, per source (world position where it
-  /// settled), for the caller to pile; and its sum [m^3].
-  std::vector<Vec3d> pileAt;
+  /// The volume over FluxSettings::thicknessCap, per source (its object, where it settled
+  /// raised by this layer's thickness there, in world units, and its mean normal), for the
+  /// caller to grow later or pile; and its sum [m^3].
+  std::vector<size_t> pileObject;
+  std::vector<Vec3d> pileAt, pileNormal;
   std::vector<double> pileVolume;
   double piled = 0;
   /// The voxels growth changes (those with a thickness and their neighbours), unique, in
@@ -116,10 +119,16 @@ struct FluxLayer {
 FluxLayer spreadFlux(const std::vector<FloatGrid*>& snow, const FluxAccumulator& acc,
                      const FluxSettings& s);
 
+/// The union snow volume [m^3] over @a layer's region, with the one-voxel Heaviside of the
+/// per-package deposits (LocalLevelSetUpdater). Runs in the caller's TBB arena; the sum does
+/// not depend on the thread count.
+double regionVolume(const std::vector<FloatGrid*>& snow, const FluxLayer& layer);
+
 /// What growLayer did.
 struct FluxGrowth {
-  double gain = 0;  ///< measured gain of the union snow volume over the layer's region [m^3]
-  int passes = 0;   ///< ceil(scale * maxThickness / maxPass)
+  double volume = 0;  ///< regionVolume after the growth [m^3]
+  double gain = 0;    ///< its gain over the volume before [m^3]
+  int passes = 0;     ///< ceil(scale * maxThickness / maxPass)
 };
 
 /// @brief Grow @a snow (modified in place) by @a scale times @a layer: phi <- phi - scale h in
@@ -128,8 +137,10 @@ struct FluxGrowth {
 /// per snow grid). A negative @a scale takes snow back on the same pattern (the caller's volume
 /// corrections). The pattern is the one spreadFlux made before any growth: re-spreading after
 /// the surface moved would normalise by the area the sources' kernels still see of it.
+/// @a before is the layer's regionVolume before this growth (a previous growth's
+/// FluxGrowth::volume, as nothing else writes the grids between corrections).
 FluxGrowth growLayer(const std::vector<FloatGrid*>& snow,
                      const std::vector<const FloatGrid*>& solids, const FluxLayer& layer,
-                     double maxPass, double scale = 1.0);
+                     double maxPass, double before, double scale = 1.0);
 
 }  // namespace snow

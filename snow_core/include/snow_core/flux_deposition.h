@@ -35,11 +35,12 @@ class FluxDeposition {
 
   /// Package @a pk came to rest with the valid collision of @a ev: gather its volume.
   void settle(const Package& pk, const Event& ev);
-  /// True when something settled since the last update().
+  /// True when something settled since the last update(), or waits from it.
   bool pending() const { return !acc_.empty(); }
-  /// Grow the level sets by what settled since the last call; with @a relax, the repose
-  /// relaxation follows.
-  void update(bool relax);
+  /// Grow the level sets by what settled since the last call. What a voxel cannot take in one
+  /// growth (FluxSettings::thicknessCap) waits for the next call, and the repose relaxation
+  /// follows; with @a closing (no growth follows) it is piled instead, and nothing relaxes.
+  void update(bool closing);
 
   const Settles& settles() const { return settles_; }
   Settles releaseSettles() { return std::move(settles_); }

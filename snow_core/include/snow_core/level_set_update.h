@@ -91,7 +91,7 @@ class LocalLevelSetUpdater {
   };
   double write(const Deposit& d, std::vector<Rec>& recs, std::vector<Coord>& touched);
   /// relax(): the recent interface voxels whose normal is further than acos(@a cosT) from @a up.
-  std::vector<Coord> steepVoxels(const Vec3d& up, double cosT);
+  std::vector<Coord> steepVoxels(const Vec3d& up, double cosT) const;
   /// relax(): max of phi over @a cone at each of @a voxels, where it exceeds phi.
   std::vector<Change> coneErosion(const std::vector<Coord>& voxels,
                                   const std::vector<Vec3d>& cone) const;
