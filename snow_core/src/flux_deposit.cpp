@@ -287,10 +287,12 @@ DoubleGrid::Ptr spreadObject(const Spreader& sp, size_t object, const FloatGrid&
 constexpr double kThinLayer = 0.1;
 
 /// |grad phi| at @a c for a front moving by @a step (> 0: out of the snow), by Godunov's
-/// first-order upwind rule, so that phi - step |grad phi| moves the interface by step also
-/// where phi is no longer a distance (after a few growths on rough snow |grad phi| near the
-/// interface reads 0.75-0.96, and phi - step moved it a seventh too far) and at a kink. 1
-/// where a neighbour is off the band: there phi is the band's clamp, not a distance.
+/// first-order upwind rule, at most 1, so that phi - step |grad phi| moves the interface by
+/// step also where phi is no longer a distance (after a few growths on rough snow |grad phi|
+/// near the interface reads 0.75-0.96, and phi - step moved it a seventh too far). At most 1:
+/// a distance is 1-Lipschitz, and the rule reads up to sqrt 2 on the kink of a crease (the
+/// foot of a wall), where phi - step is exact. 1 where a neighbour is off the band: there phi
+/// is the band's clamp, not a distance.
 double upwindGradient(const FloatGrid::ConstAccessor& a, const Coord& c, double step, double dx) {
   if (!a.isValueOn(c)) return 1.0;
   const double p = a.getValue(c);
@@ -305,7 +307,7 @@ double upwindGradient(const FloatGrid::ConstAccessor& a, const Coord& c, double 
                                 : std::max(-std::min(back, 0.0), std::max(fore, 0.0));
     g2 += d * d;
   }
-  return std::sqrt(g2);
+  return std::min(1.0, std::sqrt(g2));
 }
 
 /// phi <- phi - scale h in passes: each writes at most @a maxPass [m] of what every voxel still
