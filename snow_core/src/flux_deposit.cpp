@@ -286,30 +286,6 @@ DoubleGrid::Ptr spreadObject(const Spreader& sp, size_t object, const FloatGrid&
 /// distance to within |grad h|^2 / 2, and h varies by less than itself over the kernel.
 constexpr double kThinLayer = 0.1;
 
-/// |grad phi| at @a c for a front moving by @a step (> 0: out of the snow), by Godunov's
-/// first-order upwind rule, at most 1, so that phi - step |grad phi| moves the interface by
-/// step also where phi is no longer a distance (after a few growths on rough snow |grad phi|
-/// near the interface reads 0.75-0.96, and phi - step moved it a seventh too far). At most 1:
-/// a distance is 1-Lipschitz, and the rule reads up to sqrt 2 on the kink of a crease (the
-/// foot of a wall), where phi - step is exact. 1 where a neighbour is off the band: there phi
-/// is the band's clamp, not a distance.
-double upwindGradient(const FloatGrid::ConstAccessor& a, const Coord& c, double step, double dx) {
-  if (!a.isValueOn(c)) return 1.0;
-  const double p = a.getValue(c);
-  double g2 = 0.0;
-  for (int axis = 0; axis < 3; ++axis) {
-    Coord lo = c, hi = c;
-    lo[axis] -= 1;
-    hi[axis] += 1;
-    if (!a.isValueOn(lo) || !a.isValueOn(hi)) return 1.0;
-    const double back = (p - a.getValue(lo)) / dx, fore = (a.getValue(hi) - p) / dx;
-    const double d = step > 0.0 ? std::max(std::max(back, 0.0), -std::min(fore, 0.0))
-                                : std::max(-std::min(back, 0.0), std::max(fore, 0.0));
-    g2 += d * d;
-  }
-  return std::min(1.0, std::sqrt(g2));
-}
-
 /// phi <- phi - scale h in passes: each writes at most @a maxPass [m] of what every voxel still
 /// has to grow (a voxel thinner than that is done in the first pass, and later passes touch
 /// only the thicker ones), re-distances what it wrote and its neighbours, and bounds the result
@@ -319,7 +295,6 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
                const std::vector<DoubleGrid::Ptr>& thick, double scale, double maxPass,
                bool redistance) {
   const float fw = float(snow[0]->background());
-  const double dx = snow[0]->voxelSize()[0];
   int passes = 0;
   for (size_t o = 0; o < snow.size(); ++o) {
     if (!thick[o]) continue;
@@ -332,7 +307,6 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
       at.push_back(it.getCoord());
       left.push_back(*it * scale);
     }
-    std::vector<double> grad(at.size(), 1.0);  // |grad phi| of a pass (upwindGradient)
     FloatGrid::Accessor a = snow[o]->getAccessor();
     FloatGrid::ConstAccessor sa = solids[o]->getConstAccessor();
     auto bound = [&](const Coord& c) {
@@ -350,13 +324,6 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
       more = false;
       openvdb::MaskGrid mask(false);
       openvdb::MaskGrid::Accessor m = mask.getAccessor();
-      // Each voxel's gradient on the field as the pass found it (in parallel: reads only).
-      tbb::parallel_for(tbb::blocked_range<size_t>(0, at.size(), 4096),
-                        [&](const tbb::blocked_range<size_t>& r) {
-                          FloatGrid::ConstAccessor ra = snow[o]->getConstAccessor();
-                          for (size_t i = r.begin(); i < r.end(); ++i)
-                            if (left[i] != 0.0) grad[i] = upwindGradient(ra, at[i], left[i], dx);
-                        });
       for (size_t i = 0; i < at.size(); ++i) {
         if (left[i] == 0.0) continue;
         const double step = std::clamp(left[i], -maxPass, maxPass);
@@ -366,7 +333,7 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
         // Written voxels stay active until the re-distancing and bound() have seen them: an
         // interior tile value here would be frozen, however far its neighbours are out (a
         // column of snow a voxel wide, which neither the tracker nor the relaxation reads).
-        const float nv = float(double(a.getValue(c)) - step * grad[i]);
+        const float nv = float(double(a.getValue(c)) - step);
         if (nv < fw) a.setValueOn(c, std::max(nv, -fw));
         m.setValueOn(c);
       }

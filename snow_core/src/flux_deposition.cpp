@@ -49,6 +49,18 @@ void FluxDeposition::settle(const Package& pk, const Event& ev) {
 }
 
 void FluxDeposition::update(bool closing) {
+  // What crowded past the last growth's cap grows with this one's settles; when no growth
+  // follows, it is piled as f_c shapes instead: grown now, with no relaxation after, a crowd
+  // of large packages would stand as a column steeper than the angle of repose.
+  for (const Waiting& w : waiting_) {
+    if (!closing) {
+      acc_.add(w.object, w.at, w.normal, w.volume);
+      continue;
+    }
+    stats_.piled += w.volume;
+    packages_.pack(w.volume, w.at);
+  }
+  waiting_.clear();
   if (acc_.empty()) return;
   const auto t0 = Clock::now();
   FluxLayer layer;
@@ -82,13 +94,14 @@ void FluxDeposition::update(bool closing) {
   }
   // Where settles crowded past the cap, the rest waits for the next growth, which starts from
   // the surface this one raised: a drift at a wall's foot builds up layer by layer, as the
-  // level set can hold it. Piled as f_c shapes only when no growth follows.
+  // level set can hold it.
   for (size_t i = 0; i < layer.pileVolume.size(); ++i) {
     if (closing) {
       packages_.pack(layer.pileVolume[i], layer.pileAt[i]);
       continue;
     }
-    acc_.add(layer.pileObject[i], layer.pileAt[i], layer.pileNormal[i], layer.pileVolume[i]);
+    waiting_.push_back(
+        {layer.pileObject[i], layer.pileAt[i], layer.pileNormal[i], layer.pileVolume[i]});
   }
   (closing ? stats_.piled : stats_.deferred) += layer.piled;
   if (!closing && p_.avalancheDepth > 0.0)

@@ -36,10 +36,11 @@ class FluxDeposition {
   /// Package @a pk came to rest with the valid collision of @a ev: gather its volume.
   void settle(const Package& pk, const Event& ev);
   /// True when something settled since the last update(), or waits from it.
-  bool pending() const { return !acc_.empty(); }
+  bool pending() const { return !acc_.empty() || !waiting_.empty(); }
   /// Grow the level sets by what settled since the last call. What a voxel cannot take in one
   /// growth (FluxSettings::thicknessCap) waits for the next call, and the repose relaxation
-  /// follows; with @a closing (no growth follows) it is piled instead, and nothing relaxes.
+  /// follows; with @a closing (no growth follows) what waits and what is over the cap are
+  /// piled as f_c shapes instead, and nothing relaxes.
   void update(bool closing);
 
   const Settles& settles() const { return settles_; }
@@ -56,6 +57,13 @@ class FluxDeposition {
   std::vector<const FloatGrid*> solids_;
   FluxSettings settings_;
   FluxAccumulator acc_;
+  /// Volume over the last growth's cap (FluxLayer::pileVolume), for the next growth.
+  struct Waiting {
+    size_t object;
+    Vec3d at, normal;
+    double volume;
+  };
+  std::vector<Waiting> waiting_;
   Settles settles_;
   Vec3d lastAt_{0.0}, lastNormal_{0.0, 0.0, 1.0};  ///< the last settle: where crumbs start
 };
