@@ -273,10 +273,8 @@ DoubleGrid::Ptr spreadObject(const Spreader& sp, size_t object, const FloatGrid&
     const double rest = share.empty() ? 0.0 : src[i].volume * (1.0 - share[i]);
     if (!(rest > 0.0)) continue;
     // On the surface this layer makes: a later growth's kernel reaches it from there.
-    out.pileObject.push_back(object);
-    out.pileAt.push_back(src[i].at + src[i].normal * grown.getValue(src[i].ijk));
-    out.pileNormal.push_back(src[i].normal);
-    out.pileVolume.push_back(rest);
+    out.over.push_back(
+        {object, src[i].at + src[i].normal * grown.getValue(src[i].ijk), src[i].normal, rest});
     out.piled += rest;
   }
   return thick;

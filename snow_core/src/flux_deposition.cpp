@@ -52,7 +52,7 @@ void FluxDeposition::update(bool closing) {
   // What crowded past the last growth's cap grows with this one's settles; when no growth
   // follows, it is piled as f_c shapes instead: grown now, with no relaxation after, a crowd
   // of large packages would stand as a column steeper than the angle of repose.
-  for (const Waiting& w : waiting_) {
+  for (const FluxRest& w : waiting_) {
     if (!closing) {
       acc_.add(w.object, w.at, w.normal, w.volume);
       continue;
@@ -95,14 +95,10 @@ void FluxDeposition::update(bool closing) {
   // Where settles crowded past the cap, the rest waits for the next growth, which starts from
   // the surface this one raised: a drift at a wall's foot builds up layer by layer, as the
   // level set can hold it.
-  for (size_t i = 0; i < layer.pileVolume.size(); ++i) {
-    if (closing) {
-      packages_.pack(layer.pileVolume[i], layer.pileAt[i]);
-      continue;
-    }
-    waiting_.push_back(
-        {layer.pileObject[i], layer.pileAt[i], layer.pileNormal[i], layer.pileVolume[i]});
-  }
+  if (closing)
+    for (const FluxRest& r : layer.over) packages_.pack(r.volume, r.at);
+  else
+    waiting_ = std::move(layer.over);
   (closing ? stats_.piled : stats_.deferred) += layer.piled;
   if (!closing && p_.avalancheDepth > 0.0)
     for (const auto& r : packages_.avalanche()) settles_.add(r.at, -r.volume, -1);

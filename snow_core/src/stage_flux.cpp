@@ -74,10 +74,10 @@ void StageRunner::adaptPackageCount() {
 }
 
 int StageRunner::fluxSteps() const {
-  // A growth thicker than the band's half width piles what it cannot spread (flux_deposit.h),
-  // and a pile is written package by package: a deep snowfall (ten voxels a stage on flat
-  // ground piled 43 % of its snow in four growths) takes more, thinner growths instead, each of
-  // about two passes of the level set.
+  // A growth's thick spots over the band's half width wait for later growths (flux_deposit.h),
+  // and thick growths make steep, rough snow for the relaxation to cut: a deep snowfall (ten
+  // voxels a stage on flat ground put 43 % of its snow over the cap in four growths) takes
+  // more, thinner growths instead, each of about two passes of the level set.
   constexpr double kLayerPerGrowth = 0.5;
   constexpr int kMaxSteps = 256;
   const double area = sourceArea(p_);

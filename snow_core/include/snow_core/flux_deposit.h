@@ -87,6 +87,14 @@ struct FluxSettings {
   double minArea = 0.1;
 };
 
+/// Volume a layer could not take (over FluxSettings::thicknessCap) from one source: its object,
+/// where it settled raised by the layer's thickness there (world units), and its mean normal.
+struct FluxRest {
+  size_t object = 0;
+  Vec3d at{0.0}, normal{0.0};
+  double volume = 0;
+};
+
 /// The layer of one sub-step (spreadFlux): a thickness per voxel of each object.
 struct FluxLayer {
   std::vector<openvdb::DoubleGrid::Ptr> thickness;  ///< per object [m]; null: nothing on it
@@ -96,12 +104,9 @@ struct FluxLayer {
   /// down): the caller packs them. Position and normal in world units.
   std::vector<Vec3d> strayAt, strayNormal;
   std::vector<double> strayVolume;
-  /// The volume over FluxSettings::thicknessCap, per source (its object, where it settled
-  /// raised by this layer's thickness there, in world units, and its mean normal), for the
-  /// caller to grow later or pile; and its sum [m^3].
-  std::vector<size_t> pileObject;
-  std::vector<Vec3d> pileAt, pileNormal;
-  std::vector<double> pileVolume;
+  /// The volume over FluxSettings::thicknessCap, per source, for the caller to grow later or
+  /// pile; and its sum [m^3].
+  std::vector<FluxRest> over;
   double piled = 0;
   /// The voxels growth changes (those with a thickness and their neighbours), unique, in
   /// the tree's order.
@@ -113,7 +118,7 @@ struct FluxLayer {
 /// kernel finds less than FluxSettings::minArea of its kernel's flat-ground interface area
 /// among the voxels that may take it is a stray: normalising by a sliver of area would lay
 /// an unbounded thickness there. No voxel gets more than FluxSettings::thicknessCap: the
-/// sources reaching one that would are scaled back, the rest goes to FluxLayer::pileVolume.
+/// sources reaching one that would are scaled back, the rest goes to FluxLayer::over.
 /// Runs in the caller's TBB arena; the result does not depend
 /// on the thread count.
 FluxLayer spreadFlux(const std::vector<FloatGrid*>& snow, const FluxAccumulator& acc,

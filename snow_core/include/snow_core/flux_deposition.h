@@ -57,13 +57,7 @@ class FluxDeposition {
   std::vector<const FloatGrid*> solids_;
   FluxSettings settings_;
   FluxAccumulator acc_;
-  /// Volume over the last growth's cap (FluxLayer::pileVolume), for the next growth.
-  struct Waiting {
-    size_t object;
-    Vec3d at, normal;
-    double volume;
-  };
-  std::vector<Waiting> waiting_;
+  std::vector<FluxRest> waiting_;  ///< over the last growth's cap (FluxLayer::over), for the next
   Settles settles_;
   Vec3d lastAt_{0.0}, lastNormal_{0.0, 0.0, 1.0};  ///< the last settle: where crumbs start
 };
