@@ -120,11 +120,11 @@ void bindStats(nb::module_& m) {
        "flux deposition: volume with no surface of its object in the kernel's reach, packed "
        "instead (part of packed)");
   stat("deferred", &S::deferred,
-       "flux deposition: volume over a growth's thickness cap (the band's half width) where "
-       "settles crowd, summed over the growths it waited for before it was grown");
+       "flux deposition: volume over a share's growth's thickness cap (the band's half "
+       "width) where settles crowd, summed over the growths it waited for before it was grown");
   stat("piled", &S::piled,
-       "flux deposition: what was still over the cap in the stage's last growth, piled as f_c "
-       "shapes where it settled (part of packed)");
+       "flux deposition: what crowded past the cap in the rounds after the shares, piled as "
+       "f_c shapes where it settled (part of packed)");
   stat("voxels", &S::voxels, "active voxels of all snow grids");
   stat("seconds", &S::seconds, "wall time of the stage [s]");
   stat("updateSeconds", &S::updateSeconds, "of which in level-set updates [s]");

@@ -48,18 +48,9 @@ void FluxDeposition::settle(const Package& pk, const Event& ev) {
   lastNormal_ = ev.normal;
 }
 
-void FluxDeposition::update(bool closing) {
-  // What crowded past the last growth's cap grows with this one's settles; when no growth
-  // follows, it is piled as f_c shapes instead: grown now, with no relaxation after, a crowd
-  // of large packages would stand as a column steeper than the angle of repose.
-  for (const FluxRest& w : waiting_) {
-    if (!closing) {
-      acc_.add(w.object, w.at, w.normal, w.volume);
-      continue;
-    }
-    stats_.piled += w.volume;
-    packages_.pack(w.volume, w.at);
-  }
+void FluxDeposition::update(FluxRound round) {
+  // What crowded past the last share's cap grows with this growth's settles.
+  for (const FluxRest& w : waiting_) acc_.add(w.object, w.at, w.normal, w.volume);
   waiting_.clear();
   if (acc_.empty()) return;
   const auto t0 = Clock::now();
@@ -92,15 +83,21 @@ void FluxDeposition::update(bool closing) {
     stats_.stray += layer.strayVolume[i];
     packages_.pack(layer.strayVolume[i], layer.strayAt[i]);
   }
-  // Where settles crowded past the cap, the rest waits for the next growth, which starts from
-  // the surface this one raised: a drift at a wall's foot builds up layer by layer, as the
-  // level set can hold it.
-  if (closing)
-    for (const FluxRest& r : layer.over) packages_.pack(r.volume, r.at);
-  else
+  // Where a share's settles crowded past the cap, the rest waits for the next growth, which
+  // starts from the surface this one raised: a drift at a wall's foot builds up layer by layer,
+  // as the level set can hold it. What still crowds after the shares (the relaxation's slides
+  // gathering at a foot) is piled where it settled, as the per-package deposition builds a
+  // drift: grown a cap a round instead, a crowd that the settle rounds do not drain would be
+  // piled at the closing round, and stand steeper than the angle of repose with no relaxation
+  // after it.
+  if (round == FluxRound::share) {
     waiting_ = std::move(layer.over);
-  (closing ? stats_.piled : stats_.deferred) += layer.piled;
-  if (!closing && p_.avalancheDepth > 0.0)
+    stats_.deferred += layer.piled;
+  } else {
+    for (const FluxRest& r : layer.over) packages_.pack(r.volume, r.at);
+    stats_.piled += layer.piled;
+  }
+  if (round != FluxRound::closing && p_.avalancheDepth > 0.0)
     for (const auto& r : packages_.avalanche()) settles_.add(r.at, -r.volume, -1);
   ++stats_.updates;
   ++stats_.subSteps;

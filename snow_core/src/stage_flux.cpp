@@ -38,7 +38,9 @@ void StageRunner::runFlux() {
       report(false);
     }
     if (round + 1 < steps && p_.targetError > 0.0) adaptPackageCount();
-    flux_->update(round == closing);
+    flux_->update(round < steps     ? FluxRound::share
+                  : round < closing ? FluxRound::settle
+                                    : FluxRound::closing);
     report(false);
     if (emitted_ < nEmit_ + nEntrain_ || !queue_.empty() || flux_->pending() || round == closing)
       continue;

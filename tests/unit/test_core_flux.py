@@ -124,12 +124,10 @@ def test_flux_sphere_holds_the_slope_bound_and_closes():
     # and one closing round.
     assert stats.subSteps <= max(p.sub_steps, 20) + 9
     assert stats.maxSlopeDeg <= 90 - stats.thetaAORDeg + 5
-    # What slides off the sphere crowds at its foot: more than the band's half width a growth
-    # there waits for the next growth, so a layer is at most 3 voxels, 4 one-voxel passes with
-    # rounding, and so is each of its 3 corrections. The settle rounds grow what waits (up to
-    # 3 voxels each), so next to nothing is left to pile as f_c shapes at the end.
+    # What slides off the sphere crowds at its foot: more than the band's half width a share's
+    # growth there waits for the next growth, so a layer is at most 3 voxels, 4 one-voxel
+    # passes with rounding, and so is each of its 3 corrections.
     assert stats.deferred > 0.0
-    assert stats.piled < 0.01 * stats.deferred
     assert stats.growthPasses <= 16 * stats.subSteps
     brought = stats.emitted - stats.left - stats.discarded
     assert scene.snow_volume() - before == pytest.approx(brought, rel=0.03)

@@ -23,6 +23,10 @@
 
 namespace snow {
 
+/// The rounds of a flux stage (StageRunner::runFlux): a share of the packages traced and grown;
+/// a round that settles what the relaxation shed; the last, after which nothing relaxes.
+enum class FluxRound { share, settle, closing };
+
 class FluxDeposition {
  public:
   /// Grows the snow level sets of @a scene with the layers of a stage with parameters @a p;
@@ -37,11 +41,11 @@ class FluxDeposition {
   void settle(const Package& pk, const Event& ev);
   /// True when something settled since the last update(), or waits from it.
   bool pending() const { return !acc_.empty() || !waiting_.empty(); }
-  /// Grow the level sets by what settled since the last call. What a voxel cannot take in one
-  /// growth (FluxSettings::thicknessCap) waits for the next call, and the repose relaxation
-  /// follows; with @a closing (no growth follows) what waits and what is over the cap are
-  /// piled as f_c shapes instead, and nothing relaxes.
-  void update(bool closing);
+  /// Grow the level sets by what settled since the last call, in a @a round of that kind.
+  /// What a voxel cannot take in a share's growth (FluxSettings::thicknessCap) waits for the
+  /// next growth; in the later rounds it is piled as f_c shapes where it settled. The repose
+  /// relaxation follows every growth but the closing one.
+  void update(FluxRound round);
 
   const Settles& settles() const { return settles_; }
   Settles releaseSettles() { return std::move(settles_); }

@@ -105,9 +105,10 @@ struct StageStats {
   /// Flux deposition: volume with no interface of its object in reach of the kernel, packed
   /// as an f_c shape instead (part of deposited and packed).
   double stray = 0;
-  /// Flux deposition: volume over a growth's thickness cap where settles crowd, summed over
-  /// the growths it waited for (deferred, grown later), and what the stage's last growth
-  /// piled as f_c shapes where it settled (part of deposited and packed).
+  /// Flux deposition: volume over a share's growth's thickness cap where settles crowd,
+  /// summed over the growths it waited for (deferred, grown later); and what crowded past the
+  /// cap in the rounds after the shares, piled as f_c shapes where it settled (part of
+  /// deposited and packed).
   double deferred = 0, piled = 0;
   uint64_t voxels = 0;
   double seconds = 0, updateSeconds = 0;
