@@ -63,19 +63,23 @@ void FluxDeposition::update(FluxRound round) {
   const double placed = layer.spread;
   double gained = g.gain;
   stats_.growthPasses += uint64_t(g.passes);
-  // The layer holds its volume as far as the smeared delta measures its area: the difference
-  // is grown (or taken back) on the same pattern, a bounded number of times.
+  // The layer holds its volume as far as the smeared delta measures its area, less what the
+  // grid gained beyond the volume before it (the debt, mostly the interior renormalisation
+  // after packed shapes): the difference is grown (or taken back) on the same pattern, a
+  // bounded number of times.
+  const double target = std::max(0.0, placed - ledger_.debt());
   for (int it = 0; it < kCorrections && placed > 0.0 &&
-                   std::fabs(placed - gained) > kCorrectionTolerance * placed;
+                   std::fabs(target - gained) > kCorrectionTolerance * placed;
        ++it) {
-    const double scale = (placed - gained) / placed;
+    const double scale = (target - gained) / placed;
     arena_.execute(
         [&] { g = growLayer(snows_, solids_, layer, settings_.maxPass, g.volume, scale); });
     gained += g.gain;
     stats_.growthPasses += uint64_t(g.passes);
   }
   ledger_.deposit(gained);
-  // What the measure still misses goes out again with the crumbs; an over-gain is a debt.
+  // What the measure still misses pays the debt, and the rest goes out again with the crumbs;
+  // an over-gain is a debt.
   ledger_.rest(placed - gained, lastAt_, lastNormal_);
   acc_.clear();
   packages_.written(layer.region);

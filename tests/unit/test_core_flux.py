@@ -142,6 +142,29 @@ def test_flux_sphere_holds_the_slope_bound_and_closes():
     assert cover[-1] == 1.0  # the cap is covered
 
 
+def test_flux_snow_volume_is_what_the_packages_brought_when_piles_are_packed():
+    # Warm snow (-2 °C) on a sphere half buried by three stages: the piles packed where the
+    # ground's snow meets the sphere are renormalised inside, which gained about a fifth of
+    # their volume beyond what they carried. That gain is owed by the later layers, so the
+    # snow's volume is what came in (emitted - left), not more. Before the layers paid it,
+    # stage 2 booked -0.45 % of its snowfall as discarded; the bookkeeping tolerance is 1e-3.
+    scene = sc.Scene(voxel_size=0.02, half_width=3)
+    scene.add_object("ground", *box((-1.0, -1.0, -0.2), (1.0, 1.0, 0.0)), 0.5)
+    scene.add_object("sphere", *icosphere((0, 0, 0.4), 0.4, 3), 0.5)
+    packed = 0.0
+    for stage in range(3):
+        before = scene.snow_volume()
+        p = flux_params(0.2, (-0.5, -0.5, 1.2), (1, 0, 0), (0, 1, 0), 40000, temperature=-2.0)
+        p.stage = stage
+        stats = scene.run_stage(CALM, p)
+        packed += stats.packed
+        assert closes(stats) < 1e-3
+        assert stats.discarded > -1e-3 * stats.emitted, stage
+        brought = stats.emitted - stats.left
+        assert scene.snow_volume() - before == pytest.approx(brought, rel=1e-3), stage
+    assert packed > 0.01 * 0.2  # the case packs: it tests what it says
+
+
 def test_error_estimate_matches_the_spread_over_seeds():
     # The reported standard error of each 20 cm cell's deposit against the standard deviation
     # of that deposit over eight seeds: an honest estimator puts their median ratio near 1.

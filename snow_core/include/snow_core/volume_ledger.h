@@ -9,6 +9,7 @@
 /// renormalisation) is a debt taken off the next rests. Rests too small to travel as a slide
 /// package of their own are pooled as crumbs, which go out together as one.
 
+#include <algorithm>
 #include <vector>
 
 #include "snow_core/stage_params.h"
@@ -46,14 +47,16 @@ class VolumeLedger {
   /// shared out over the positive rests. A shortfall becomes the debt (the factor is then 0).
   double restScale(const std::vector<double>& rests, double renorm);
 
-  /// A layer (flux_deposit.h) gained @a rest [m^3] less than it placed: pooled as a crumb from
-  /// @a at when positive, a debt when negative (an over-gain).
+  /// A layer (flux_deposit.h) gained @a rest [m^3] less than it placed: when positive it pays
+  /// the debt first and the remainder is pooled as a crumb from @a at; when negative (an
+  /// over-gain) it adds to the debt.
   void rest(double rest, const Vec3d& at, const Vec3d& normal) {
-    if (rest > 0.0)
-      addCrumb(rest, at, normal);
-    else
-      debt_ -= rest;
+    const double paid = std::clamp(rest, 0.0, debt_);
+    debt_ -= rest < 0.0 ? rest : paid;
+    if (rest - paid > 0.0) addCrumb(rest - paid, at, normal);
   }
+  /// Level-set gain beyond the volume available so far [m^3], owed by the next rests.
+  double debt() const { return debt_; }
   /// Pool a crumb of @a volume from @a at, surface normal @a normal.
   void addCrumb(double volume, const Vec3d& at, const Vec3d& normal) {
     crumbs_.volume += volume;
