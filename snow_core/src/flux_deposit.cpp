@@ -107,14 +107,26 @@ double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& ow
            (0.5 / dx);
   };
   const Vec3d at = src.at, nc = src.normal;
+  const double below = -w - 0.5 * dx, above = w + 2.0 * dx;  // the reach across n_c
+  // The voxels that pass both tests below lie in a cylinder about n_c (radius R, from below to
+  // above along it); its bounding box, a voxel wider each side, bounds the loops, which visit
+  // what they keep in the same order as over the whole cube.
+  Coord lo, hi;
+  for (int i = 0; i < 3; ++i) {
+    const double side = R * std::sqrt(std::max(0.0, 1.0 - nc[i] * nc[i]));
+    const double o0 = std::min(below * nc[i], above * nc[i]) - side;
+    const double o1 = std::max(below * nc[i], above * nc[i]) + side;
+    lo[i] = std::max(src.ijk[i] - reach, int(std::floor((at[i] + o0) / dx)) - 1);
+    hi[i] = std::min(src.ijk[i] + reach, int(std::ceil((at[i] + o1) / dx)) + 1);
+  }
   double norm = 0.0;
-  for (int a = -reach; a <= reach; ++a)
-    for (int b = -reach; b <= reach; ++b)
-      for (int c = -reach; c <= reach; ++c) {
-        const Coord t = src.ijk.offsetBy(a, b, c);
+  for (int x = lo.x(); x <= hi.x(); ++x)
+    for (int y = lo.y(); y <= hi.y(); ++y)
+      for (int z = lo.z(); z <= hi.z(); ++z) {
+        const Coord t(x, y, z);
         const Vec3d off = centre(t, dx) - at;
         const double zn = off.dot(nc);
-        if (zn < -w - 0.5 * dx || zn > w + 2.0 * dx) continue;
+        if (zn < below || zn > above) continue;
         const double wk = kernel(std::max(0.0, off.lengthSqr() - zn * zn));
         if (wk <= 0.0) continue;
         const float v = oa.getValue(t);
