@@ -34,7 +34,7 @@ FluxDeposition::FluxDeposition(Scene& scene, const StageParams& p, double thetaA
   settings_.kernelRadius = p.kernelRadius * scene.voxelSize();
   settings_.maxPass = 1.0 * scene.voxelSize();
   // A layer reaches at most the band's half width out from the surface (spreadFlux extends
-  // it no further): thicker crowds are piled, as the per-package deposition builds a drift.
+  // it no further): thicker crowds wait for a later growth, or are piled (update()).
   settings_.thicknessCap = double(scene.snow(0).background());
   settings_.up = -down;
   settings_.minUp = std::sin(thetaAorRad);

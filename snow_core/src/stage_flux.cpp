@@ -18,7 +18,7 @@ double sourceArea(const StageParams& p) { return vec(p.sourceU).cross(vec(p.sour
 void StageRunner::runFlux() {
   // Rounds: a share of the packages traced against the frozen snow, then one growth. After the
   // last share, at most kSettleRounds settle what the angle-of-repose relaxation shed, the
-  // crumbs and what crowded past a growth's cap (flux_deposition.h); a closing round without
+  // crumbs and what crowded past the last share's cap (flux_deposition.h); a closing round without
   // relaxation settles the last slides, and the crumbs left then are packed where they are. So a
   // stage takes at most steps_ + kSettleRounds + 1 growths, each of a bounded number of passes
   // (flux_deposit.h), and every round's tracing ends (a rest's slide packages are packed after
