@@ -277,9 +277,7 @@ DoubleGrid::Ptr spreadObject(const Spreader& sp, size_t object, const FloatGrid&
   DoubleGrid::ConstAccessor grown = thick->getConstAccessor();
   for (size_t i = 0; i < src.size(); ++i) {
     if (norms[i] == 0.0) {
-      out.strayAt.push_back(src[i].at);
-      out.strayNormal.push_back(src[i].normal);
-      out.strayVolume.push_back(src[i].volume);
+      out.strays.push_back({object, src[i].at, src[i].normal, src[i].volume});
       continue;
     }
     const double rest = share.empty() ? 0.0 : src[i].volume * (1.0 - share[i]);
@@ -287,7 +285,6 @@ DoubleGrid::Ptr spreadObject(const Spreader& sp, size_t object, const FloatGrid&
     // On the surface this layer makes: a later growth's kernel reaches it from there.
     out.over.push_back(
         {object, src[i].at + src[i].normal * grown.getValue(src[i].ijk), src[i].normal, rest});
-    out.piled += rest;
   }
   return thick;
 }

@@ -83,9 +83,9 @@ void FluxDeposition::update(FluxRound round) {
   ledger_.rest(placed - gained, lastAt_, lastNormal_);
   acc_.clear();
   packages_.written(layer.region);
-  for (size_t i = 0; i < layer.strayVolume.size(); ++i) {
-    stats_.stray += layer.strayVolume[i];
-    packages_.pack(layer.strayVolume[i], layer.strayAt[i]);
+  for (const FluxRest& s : layer.strays) {
+    stats_.stray += s.volume;
+    packages_.pack(s.volume, s.at);
   }
   // Where a share's settles crowded past the cap, the rest waits for the next growth, which
   // starts from the surface this one raised: a drift at a wall's foot builds up layer by layer,
@@ -94,12 +94,14 @@ void FluxDeposition::update(FluxRound round) {
   // drift: grown a cap a round instead, a crowd that the settle rounds do not drain would be
   // piled at the closing round, and stand steeper than the angle of repose with no relaxation
   // after it.
+  double over = 0.0;
+  for (const FluxRest& r : layer.over) over += r.volume;
   if (round == FluxRound::share) {
     waiting_ = std::move(layer.over);
-    stats_.deferred += layer.piled;
+    stats_.deferred += over;
   } else {
     for (const FluxRest& r : layer.over) packages_.pack(r.volume, r.at);
-    stats_.piled += layer.piled;
+    stats_.piled += over;
   }
   if (round != FluxRound::closing && p_.avalancheDepth > 0.0)
     for (const auto& r : packages_.avalanche()) settles_.add(r.at, -r.volume, -1);

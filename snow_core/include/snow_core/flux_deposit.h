@@ -87,8 +87,8 @@ struct FluxSettings {
   double minArea = 0.1;
 };
 
-/// Volume a layer could not take (over FluxSettings::thicknessCap) from one source: its object,
-/// where it settled raised by the layer's thickness there (world units), and its mean normal.
+/// Volume a layer did not lay down from one source (a stray, or over
+/// FluxSettings::thicknessCap): its object, where it goes from (world units), its mean normal.
 struct FluxRest {
   size_t object = 0;
   Vec3d at{0.0}, normal{0.0};
@@ -101,13 +101,11 @@ struct FluxLayer {
   double spread = 0;        ///< volume the kernel laid on the surface (sum a h) [m^3]
   double maxThickness = 0;  ///< the thickest voxel [m]
   /// Sources that found too little interface of their object in reach (volume not laid
-  /// down): the caller packs them. Position and normal in world units.
-  std::vector<Vec3d> strayAt, strayNormal;
-  std::vector<double> strayVolume;
-  /// The volume over FluxSettings::thicknessCap, per source, for the caller to grow later or
-  /// pile; and its sum [m^3].
+  /// down), where they settled: the caller packs them.
+  std::vector<FluxRest> strays;
+  /// The volume over FluxSettings::thicknessCap, per source, where it settled raised by this
+  /// layer's thickness there: for the caller to grow later or pile.
   std::vector<FluxRest> over;
-  double piled = 0;
   /// The voxels growth changes (those with a thickness and their neighbours), unique, in
   /// the tree's order.
   std::vector<Coord> region;
