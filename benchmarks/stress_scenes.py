@@ -10,6 +10,8 @@ core stage and returns the failed invariants (none expected):
 
 - every stat finite and the snow level set NaN/Inf free at random probes;
 - bookkeeping: emitted = deposited + left + discarded (+ in flight + sliding) to 1e-3;
+- no snow made by the grid: discarded >= -1e-3 emitted (a level-set gain beyond what the
+  packages brought is booked as negative discarded);
 - nothing in flight or sliding at the end of the stage;
 - the solid level set bit-for-bit unchanged at the probes;
 - the free-snow slope under the angle-of-repose bound (90° - θ_AOR + 5°).
@@ -265,6 +267,8 @@ def check_invariants(scene, stats, p, probes, solid_before) -> list[str]:
     out = stats.deposited + stats.left + stats.discarded + stats.inFlight + stats.sliding
     if abs(stats.emitted - out) > BOOKKEEPING * stats.emitted:
         failures.append(f"bookkeeping: emitted {stats.emitted:.6g} vs accounted {out:.6g}")
+    if stats.discarded < -BOOKKEEPING * stats.emitted:
+        failures.append(f"the grid made {-stats.discarded:.3g} m³ of snow (discarded < 0)")
     if stats.inFlight != 0.0 or stats.sliding != 0.0:
         failures.append(f"in flight {stats.inFlight:.3g}, sliding {stats.sliding:.3g}")
     if not np.array_equal(scene.sample_solid_phi(probes), solid_before):

@@ -1,6 +1,7 @@
 // What happens when a package settles, done by accumulated flux. See flux_deposition.h.
 #include "snow_core/flux_deposition.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -34,8 +35,13 @@ FluxDeposition::FluxDeposition(Scene& scene, const StageParams& p, double thetaA
   settings_.kernelRadius = p.kernelRadius * scene.voxelSize();
   settings_.maxPass = 1.0 * scene.voxelSize();
   // A layer reaches at most the band's half width out from the surface (spreadFlux extends
-  // it no further): thicker crowds wait for a later growth, or are piled (update()).
-  settings_.thicknessCap = double(scene.snow(0).background());
+  // it no further), and no thicker than one kernel's bump can stand: the biweight bump
+  // A (1 - d^2/R^2)^2 is steepest at d = R/sqrt(3), with slope 8A / (3 sqrt(3) R), so it
+  // holds the angle of repose while A <= (3 sqrt(3) / 8) R tan(90 deg - theta_AOR). Thicker
+  // crowds wait for a later growth, or are piled (update()).
+  const double reposeBump =
+      3.0 * std::sqrt(3.0) / 8.0 * settings_.kernelRadius / std::tan(thetaAorRad);
+  settings_.thicknessCap = std::min(double(scene.snow(0).background()), reposeBump);
   settings_.up = -down;
   settings_.minUp = std::sin(thetaAorRad);
   settles_.batches = p.batches;

@@ -122,31 +122,60 @@ double LocalLevelSetUpdater::pack(Deposit& d) {
   const double x1 = d.radius, h = d.height;
   std::vector<Rec> recs;
   std::vector<Coord> touched;
-  auto tryScale = [&](double s) {
+  auto tryScale = [&](double s, bool renormalized) {
     undo(d.object, recs);
     recs.clear();
     touched.clear();
     d.radius = x1 * s;
     d.height = h * s;
-    return write(d, recs, touched);
+    return renormalized ? writeRenormalized(d, recs, touched) : write(d, recs, touched);
   };
+  auto within = [&](double g) { return g <= d.volume && g >= 0.9 * d.volume; };
+  // First on the gain of what is written, which is cheap; then on the gain after the
+  // renormalisation of what the shape buried, which can only be more, from the scale found.
   double lo = 0.0, hi = 1.0;
-  double gain = tryScale(hi);
+  double gain = tryScale(hi, false);
   // Grow until it holds the volume, to at most 64 voxels across (a larger rest is left to the
   // caller rather than written over half the scene).
   for (int it = 0; it < 12 && gain < d.volume && x1 * hi * 1.5 < 32.0 * dx_; ++it) {
     lo = hi;
     hi *= 1.5;
-    gain = tryScale(hi);
+    gain = tryScale(hi, false);
   }
-  for (int it = 0; it < 24 && !(gain <= d.volume && gain >= 0.9 * d.volume); ++it) {
+  for (int it = 0; it < 24 && !within(gain); ++it) {
     const double mid = 0.5 * (lo + hi);
-    gain = tryScale(mid);
+    gain = tryScale(mid, false);
     (gain > d.volume ? hi : lo) = mid;
   }
-  if (gain > d.volume) gain = lo > 0.0 ? tryScale(lo) : (undo(d.object, recs), recs.clear(), 0.0);
+  const double s = gain > d.volume ? lo : d.radius / x1;
+  gain = s > 0.0 ? tryScale(s, true) : 0.0;
+  if (gain > d.volume) {
+    hi = s;
+    lo = 0.0;
+    for (int it = 0; it < 24 && !within(gain); ++it) {
+      const double mid = 0.5 * (lo + hi);
+      gain = tryScale(mid, true);
+      (gain > d.volume ? hi : lo) = mid;
+    }
+    if (gain > d.volume) gain = lo > 0.0 ? tryScale(lo, true) : 0.0;
+  }
+  if (gain == 0.0) {
+    undo(d.object, recs);
+    recs.clear();
+    touched.clear();
+  }
   keep(d.object, recs, touched);
   return gain;
+}
+
+double LocalLevelSetUpdater::writeRenormalized(const Deposit& d, std::vector<Rec>& recs,
+                                               std::vector<Coord>& touched) {
+  const double written = write(d, recs, touched);
+  std::vector<Coord> region;
+  region.reserve(recs.size() + touched.size());
+  for (const Rec& r : recs) region.push_back(r.ijk);
+  region.insert(region.end(), touched.begin(), touched.end());
+  return written + sweep(size_t(d.object), region, &recs);
 }
 
 double LocalLevelSetUpdater::apply(Deposit& d) {
@@ -172,90 +201,97 @@ void LocalLevelSetUpdater::written(const std::vector<Coord>& voxels) {
 }
 
 double LocalLevelSetUpdater::renormalize() {
-  const float w = float(w_);
-  const double h = dx_;
   double delta = 0.0;
   renormalized_ = 0;
-  static const Coord kNb[6] = {Coord(1, 0, 0),  Coord(-1, 0, 0), Coord(0, 1, 0),
-                               Coord(0, -1, 0), Coord(0, 0, 1),  Coord(0, 0, -1)};
   for (size_t o = 0; o < grids_.size(); ++o) {
     auto& ch = changed_[o];
     if (ch.empty()) continue;
-    std::sort(ch.begin(), ch.end());
-    ch.erase(std::unique(ch.begin(), ch.end()), ch.end());
-    auto& acc = acc_[o];
-    // Interior voxels not touching the interface: their |phi| may be too small after min.
-    std::vector<Coord> in;
-    std::vector<float> before;
-    for (const Coord& c : ch) {
-      const float v = acc.getValue(c);
-      if (!(v < 0.0f) || v <= -w) continue;
-      bool interior = true;
-      for (const Coord& nb : kNb)
-        if (!(acc.getValue(c + nb) < 0.0f)) {
-          interior = false;
-          break;
-        }
-      if (!interior) continue;
-      in.push_back(c);
-      before.push_back(v);
-    }
-    // Sweep on flat arrays: each voxel's six neighbours are either swept voxels (an index into
-    // `in`) or fixed values read once from the tree.
-    const size_t m = in.size();
-    std::vector<float> val(m, -w), fixed(6 * m);
-    std::vector<int64_t> idx(6 * m, -1);
-    std::unordered_map<Coord, int64_t, CoordHash> where(2 * m);
-    for (size_t n = 0; n < m; ++n) where.emplace(in[n], int64_t(n));
-    for (size_t n = 0; n < m; ++n)
-      for (int q = 0; q < 6; ++q) {
-        const Coord nc = in[n] + kNb[q];
-        const auto it = where.find(nc);
-        if (it != where.end())
-          idx[6 * n + q] = it->second;
-        else
-          fixed[6 * n + q] = acc.getValue(nc);
-      }
-    auto neighbour = [&](size_t n, int q) {
-      const int64_t i = idx[6 * n + q];
-      return i >= 0 ? val[size_t(i)] : fixed[6 * n + q];
-    };
-    const int passes = 2 * int(std::ceil(w_ / dx_)) + 4;
-    for (int pass = 0; pass < passes; ++pass) {
-      double change = 0.0;
-      const bool fwd = (pass % 2) == 0;
-      for (size_t k = 0; k < m; ++k) {
-        const size_t n = fwd ? k : m - 1 - k;
-        double a[3];
-        for (int ax = 0; ax < 3; ++ax) {
-          const double lo = -double(neighbour(n, 2 * ax));
-          const double hi = -double(neighbour(n, 2 * ax + 1));
-          a[ax] = std::min(lo, hi);
-        }
-        const double dnew = godunov(a, h);
-        const double dold = -double(val[n]);
-        if (dnew < dold) {
-          val[n] = -float(dnew);
-          change = std::max(change, dold - dnew);
-        }
-      }
-      if (change < 1e-6 * h) break;
-    }
-    for (size_t n = 0; n < m; ++n) {
-      const Coord& c = in[n];
-      // Snow is only ever added, so |phi| only grows inside: min(old, psi) is a bound the
-      // first-order sweep must not raise (it under-estimates depth near curved solids).
-      const float v = std::min(val[n], before[n]);
-      if (v <= -w)
-        acc.setValueOff(c, -w);
-      else
-        acc.setValueOn(c, v);
-      const float m = others(o, c);
-      delta += heaviside(std::min(v, m)) - heaviside(std::min(before[n], m));
-    }
-    renormalized_ += in.size();
+    delta += sweep(o, ch, nullptr);
     ch.clear();
   }
+  return delta;
+}
+
+double LocalLevelSetUpdater::sweep(size_t o, std::vector<Coord>& ch, std::vector<Rec>* recs) {
+  const float w = float(w_);
+  const double h = dx_;
+  double delta = 0.0;
+  static const Coord kNb[6] = {Coord(1, 0, 0),  Coord(-1, 0, 0), Coord(0, 1, 0),
+                               Coord(0, -1, 0), Coord(0, 0, 1),  Coord(0, 0, -1)};
+  std::sort(ch.begin(), ch.end());
+  ch.erase(std::unique(ch.begin(), ch.end()), ch.end());
+  auto& acc = acc_[o];
+  // Interior voxels not touching the interface: their |phi| may be too small after min.
+  std::vector<Coord> in;
+  std::vector<float> before;
+  for (const Coord& c : ch) {
+    const float v = acc.getValue(c);
+    if (!(v < 0.0f) || v <= -w) continue;
+    bool interior = true;
+    for (const Coord& nb : kNb)
+      if (!(acc.getValue(c + nb) < 0.0f)) {
+        interior = false;
+        break;
+      }
+    if (!interior) continue;
+    in.push_back(c);
+    before.push_back(v);
+  }
+  // Sweep on flat arrays: each voxel's six neighbours are either swept voxels (an index into
+  // `in`) or fixed values read once from the tree.
+  const size_t m = in.size();
+  std::vector<float> val(m, -w), fixed(6 * m);
+  std::vector<int64_t> idx(6 * m, -1);
+  std::unordered_map<Coord, int64_t, CoordHash> where(2 * m);
+  for (size_t n = 0; n < m; ++n) where.emplace(in[n], int64_t(n));
+  for (size_t n = 0; n < m; ++n)
+    for (int q = 0; q < 6; ++q) {
+      const Coord nc = in[n] + kNb[q];
+      const auto it = where.find(nc);
+      if (it != where.end())
+        idx[6 * n + q] = it->second;
+      else
+        fixed[6 * n + q] = acc.getValue(nc);
+    }
+  auto neighbour = [&](size_t n, int q) {
+    const int64_t i = idx[6 * n + q];
+    return i >= 0 ? val[size_t(i)] : fixed[6 * n + q];
+  };
+  const int passes = 2 * int(std::ceil(w_ / dx_)) + 4;
+  for (int pass = 0; pass < passes; ++pass) {
+    double change = 0.0;
+    const bool fwd = (pass % 2) == 0;
+    for (size_t k = 0; k < m; ++k) {
+      const size_t n = fwd ? k : m - 1 - k;
+      double a[3];
+      for (int ax = 0; ax < 3; ++ax) {
+        const double lo = -double(neighbour(n, 2 * ax));
+        const double hi = -double(neighbour(n, 2 * ax + 1));
+        a[ax] = std::min(lo, hi);
+      }
+      const double dnew = godunov(a, h);
+      const double dold = -double(val[n]);
+      if (dnew < dold) {
+        val[n] = -float(dnew);
+        change = std::max(change, dold - dnew);
+      }
+    }
+    if (change < 1e-6 * h) break;
+  }
+  for (size_t n = 0; n < m; ++n) {
+    const Coord& c = in[n];
+    // Snow is only ever added, so |phi| only grows inside: min(old, psi) is a bound the
+    // first-order sweep must not raise (it under-estimates depth near curved solids).
+    const float v = std::min(val[n], before[n]);
+    if (recs && v != before[n]) recs->push_back({c, before[n], acc.isValueOn(c)});
+    if (v <= -w)
+      acc.setValueOff(c, -w);
+    else
+      acc.setValueOn(c, v);
+    const float mo = others(o, c);
+    delta += heaviside(std::min(v, mo)) - heaviside(std::min(before[n], mo));
+  }
+  renormalized_ += in.size();
   return delta * dx_ * dx_ * dx_;
 }
 

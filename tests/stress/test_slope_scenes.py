@@ -1,4 +1,4 @@
-"""Fourteen generated scenes (benchmarks/stress_scenes.py, series 2026) that once broke the
+"""Sixteen generated scenes (benchmarks/stress_scenes.py, series 2026) that once broke the
 free-snow slope bound, max slope <= 90° - θ_AOR + 5°, now keep it and every other invariant.
 
 All have few updates and big packages for their voxel, so one deposit or one relaxation
@@ -16,10 +16,11 @@ shapes most of their snow:
   between the ground and the bowl's block, 2.1 voxels from both, read 78.2° against 78.0°).
   It reads the snows now, as the collision test and the relaxation do.
 
-Measured with all the fixes below too: 74.9° (30), 53.4° (126), 80.8° (702), 48.6° (714),
-66.4° (729), 13.7° (824), 55.5° (880), each under its bound (824 and 880 read 51.0° and 76.7°
-while free surface began two voxels from a solid; their steepest faces lie nearer); flux:
-53.6° (13), 24.8° (149), 73.3° (287), 20.2° (337), 55.9° (745), 58.4° (749), 69.1° (767).
+Measured as the series last ran, each under its bound: 74.9° (30), 53.4° (126), 80.8° (702),
+48.6° (714), 57.6° (729), 52.5° (824), 55.4° (880) (880 read 76.7° while free surface began
+two voxels from a solid; its steepest face lies nearer); flux: 73.7° (287), 72.3° (749),
+36.0° (767), 58.6° (311), and 13, 149, 301, 337 and 745 with no free snow face sqrt(6) voxels
+from every solid (0°).
 The 5° tolerance is the scatter of the central-difference normal on a resolved repose face
 with margin (exact cones read within 0.2°, tests/unit/test_core_scene.py).
 
@@ -38,6 +39,16 @@ stage (a few packages of 6-17 voxels, one growth per round):
   normal's stencil (sqrt(6) voxels): two facets of scene 749 at 2.07 voxels from the bowl read
   its wall, 82.8° against 80.6°. Free surface now starts at sqrt(6) voxels.
 
+Two more flux scenes, each with a kernel under a voxel in cold snow, broke it once what
+crowds past a share's cap waited for the next growth: the stage's closing growth, which
+nothing relaxes, laid up to the 3-voxel cap on a footprint a voxel wide (2026/301, two
+spheres at -25.4 °C, kernel 0.64 voxel: 87.9° against 59.3°; 2026/311, a bowl at -7.1 °C,
+kernel 0.62 voxel: 89.6° against 73.2°). A layer is now also no thicker than one kernel's
+bump can stand at the angle of repose, (3 sqrt(3) / 8) R tan(90° - θ_AOR): 0.7 voxel for
+301. Capping them so only became possible once packed rests stopped gaining more than their
+volume (test_volume_scenes.py): the extra piling had made the grid create 1.4 times the
+snowfall.
+
 A flux layer is then at most 3 voxels thick, grown in passes of one voxel (4 with rounding),
 and so is each of its up to 3 volume corrections: at most 16 passes a growth. Before the
 bound scene 13 took 826 passes in 5 growths.
@@ -55,7 +66,7 @@ SEED = 2026
 FIELDS = (3.0, 8.0)  # the benchmark's two CFD winds: the series' scenes depend on the count
 # (index, deposition): the series' own deposition for the flux ones (odd indices).
 CALM_OR_UNIFORM = [(i, "package") for i in (30, 126, 702, 714, 729, 880)]
-CALM_OR_UNIFORM += [(i, "flux") for i in (149, 337, 745, 767)]
+CALM_OR_UNIFORM += [(i, "flux") for i in (149, 301, 311, 337, 745, 767)]
 CFD = [(824, "package")]  # a bowl at -31.5 °C in the CFD wind (89.0° against 58.4° before)
 CFD += [(i, "flux") for i in (13, 287, 749)]
 PASSES_PER_GROWTH = 16  # 4 passes (3 voxels, and rounding) for the layer and each of 3 corrections

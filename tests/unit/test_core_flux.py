@@ -144,10 +144,12 @@ def test_flux_sphere_holds_the_slope_bound_and_closes():
 
 def test_flux_snow_volume_is_what_the_packages_brought_when_piles_are_packed():
     # Warm snow (-2 °C) on a sphere half buried by three stages: the piles packed where the
-    # ground's snow meets the sphere are renormalised inside, which gained about a fifth of
-    # their volume beyond what they carried. That gain is owed by the later layers, so the
-    # snow's volume is what came in (emitted - left), not more. Before the layers paid it,
-    # stage 2 booked -0.45 % of its snowfall as discarded; the bookkeeping tolerance is 1e-3.
+    # ground's snow meets the sphere gained about a fifth of their volume beyond what they
+    # carried while their gain was read before the renormalisation of their interior (read
+    # after it now). What the grid gains beyond what came in is owed by the later layers, so
+    # the snow's volume is what came in (emitted - left), not more. Before the layers paid
+    # that debt, stage 2 booked -0.45 % of its snowfall as discarded; the bookkeeping
+    # tolerance is 1e-3.
     scene = sc.Scene(voxel_size=0.02, half_width=3)
     scene.add_object("ground", *box((-1.0, -1.0, -0.2), (1.0, 1.0, 0.0)), 0.5)
     scene.add_object("sphere", *icosphere((0, 0, 0.4), 0.4, 3), 0.5)

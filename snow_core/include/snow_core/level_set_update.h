@@ -36,9 +36,10 @@ class LocalLevelSetUpdater {
   double apply(Deposit& d);
 
   /// Pack d.volume into grid d.object with d's shape scaled (radius and height together) so
-  /// the measured union gain is within [0.9, 1] of it. For rests squeezed into gaps narrower
-  /// than the grid resolves, where no stable f_c shape at the package's size gains anything.
-  /// Returns the gain [m^3]; d holds the shape finally written.
+  /// the measured union gain, after the renormalisation of the shape's interior, is within
+  /// [0.9, 1] of it. For rests squeezed into gaps narrower than the grid resolves, where no
+  /// stable f_c shape at the package's size gains anything. Returns the gain [m^3]; d holds
+  /// the shape finally written.
   double pack(Deposit& d);
 
   /// Renormalise the interior voxels changed since the last call; returns the change of the
@@ -90,6 +91,14 @@ class LocalLevelSetUpdater {
     float value;
   };
   double write(const Deposit& d, std::vector<Rec>& recs, std::vector<Coord>& touched);
+  /// write() followed by sweep() of the voxels it wrote or buried: the gain of a packed rest.
+  /// The old surface's voxels it buries read as part of a voxel until renormalised, so read
+  /// before the sweep the gain is low and the rest is packed too large.
+  double writeRenormalized(const Deposit& d, std::vector<Rec>& recs, std::vector<Coord>& touched);
+  /// Renormalise the interior voxels among @a changed (sorted and made unique in place) of
+  /// grid @a object; returns the change of the measured union volume [m^3]. With @a recs, each
+  /// voxel it changes is recorded there, so undo() takes it back.
+  double sweep(size_t object, std::vector<Coord>& changed, std::vector<Rec>* recs);
   /// relax(): the recent interface voxels whose normal is further than acos(@a cosT) from @a up.
   std::vector<Coord> steepVoxels(const Vec3d& up, double cosT) const;
   /// relax(): max of phi over @a cone at each of @a voxels, where it exceeds phi.
