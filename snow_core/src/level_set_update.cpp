@@ -131,10 +131,18 @@ double LocalLevelSetUpdater::pack(Deposit& d) {
     return renormalized ? writeRenormalized(d, recs, touched) : write(d, recs, touched);
   };
   auto within = [&](double g) { return g <= d.volume && g >= 0.9 * d.volume; };
+  double gain = 0.0;
+  auto bisect = [&](double& lo, double& hi, bool renormalized) {
+    for (int it = 0; it < 24 && !within(gain); ++it) {
+      const double mid = 0.5 * (lo + hi);
+      gain = tryScale(mid, renormalized);
+      (gain > d.volume ? hi : lo) = mid;
+    }
+  };
   // First on the gain of what is written, which is cheap; then on the gain after the
   // renormalisation of what the shape buried, which can only be more, from the scale found.
   double lo = 0.0, hi = 1.0;
-  double gain = tryScale(hi, false);
+  gain = tryScale(hi, false);
   // Grow until it holds the volume, to at most 64 voxels across (a larger rest is left to the
   // caller rather than written over half the scene).
   for (int it = 0; it < 12 && gain < d.volume && x1 * hi * 1.5 < 32.0 * dx_; ++it) {
@@ -142,21 +150,13 @@ double LocalLevelSetUpdater::pack(Deposit& d) {
     hi *= 1.5;
     gain = tryScale(hi, false);
   }
-  for (int it = 0; it < 24 && !within(gain); ++it) {
-    const double mid = 0.5 * (lo + hi);
-    gain = tryScale(mid, false);
-    (gain > d.volume ? hi : lo) = mid;
-  }
+  bisect(lo, hi, false);
   const double s = gain > d.volume ? lo : d.radius / x1;
   gain = s > 0.0 ? tryScale(s, true) : 0.0;
   if (gain > d.volume) {
     hi = s;
     lo = 0.0;
-    for (int it = 0; it < 24 && !within(gain); ++it) {
-      const double mid = 0.5 * (lo + hi);
-      gain = tryScale(mid, true);
-      (gain > d.volume ? hi : lo) = mid;
-    }
+    bisect(lo, hi, true);
     if (gain > d.volume) gain = lo > 0.0 ? tryScale(lo, true) : 0.0;
   }
   if (gain == 0.0) {
