@@ -54,6 +54,31 @@ std::vector<Coord> coneReach(const Vec3d& up, double tanA, double height, double
 }
 }  // namespace
 
+LocalLevelSetUpdater::ConeStencil::ConeStencil(const std::vector<Vec3d>& cone, double dx) {
+  // From a voxel centre, a cone point's trilinear corners and weights are the same at every
+  // voxel: gather the distinct corners once, and each cone point keeps its eight indices.
+  std::vector<Coord> all;
+  for (const Vec3d& k : cone) {
+    const Vec3d s = k / dx;
+    const Coord b(int(std::floor(s.x())), int(std::floor(s.y())), int(std::floor(s.z())));
+    for (int c = 0; c < 8; ++c) all.push_back(b.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1));
+  }
+  offsets = all;
+  std::sort(offsets.begin(), offsets.end());
+  offsets.erase(std::unique(offsets.begin(), offsets.end()), offsets.end());
+  for (size_t n = 0; n < cone.size(); ++n) {
+    const Vec3d s = cone[n] / dx;
+    Point q;
+    q.fx = s.x() - std::floor(s.x());
+    q.fy = s.y() - std::floor(s.y());
+    q.fz = s.z() - std::floor(s.z());
+    for (int c = 0; c < 8; ++c)
+      q.corner[c] =
+          int(std::lower_bound(offsets.begin(), offsets.end(), all[8 * n + c]) - offsets.begin());
+    points.push_back(q);
+  }
+}
+
 std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::relax(
     const std::vector<const FloatGrid*>& solids, const Vec3d& down, double alphaRad,
     double triggerRad, double height, double cell) {
@@ -78,7 +103,7 @@ std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::relax(
   tbb::parallel_sort(eval.begin(), eval.end());
   eval.erase(std::unique(eval.begin(), eval.end()), eval.end());
   // Read the frozen field, then write.
-  const std::vector<Change> changes = coneErosion(eval, cone);
+  const std::vector<Change> changes = coneErosion(eval, ConeStencil(cone, dx_), solids);
   if (changes.empty()) return {};
   std::vector<Removal> out = writeErosion(changes, solids, up, cell);
   // Deterministic order (the cells' map's is not).
@@ -120,24 +145,56 @@ std::vector<Coord> LocalLevelSetUpdater::steepVoxels(const Vec3d& up, double cos
 }
 
 std::vector<LocalLevelSetUpdater::Change> LocalLevelSetUpdater::coneErosion(
-    const std::vector<Coord>& voxels, const std::vector<Vec3d>& cone) const {
-  const std::vector<const FloatGrid*> cgrids(grids_.begin(), grids_.end());
+    const std::vector<Coord>& voxels, const ConeStencil& cone,
+    const std::vector<const FloatGrid*>& solids) const {
+  const size_t grids = grids_.size(), corners = cone.offsets.size();
   const float w = float(w_);
   // Each voxel reads the frozen field only: in parallel, one accessor set per task.
   std::vector<float> eroded(voxels.size(), std::numeric_limits<float>::quiet_NaN());
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, voxels.size(), 64),
-                    [&](const tbb::blocked_range<size_t>& r) {
-                      UnionField f(cgrids, dx_);
-                      for (size_t n = r.begin(); n < r.end(); ++n) {
-                        const Coord& c = voxels[n];
-                        const float u0 = f.voxel(c);
-                        if (!(u0 > -w) || !(u0 < w)) continue;
-                        const Vec3d p(c.x() * dx_, c.y() * dx_, c.z() * dx_);
-                        double m = u0;
-                        for (const Vec3d& k : cone) m = std::max(m, f.phi(p + k));
-                        if (m > double(u0) + 1e-6 * dx_) eroded[n] = float(std::min(m, w_));
-                      }
-                    });
+  tbb::parallel_for(
+      tbb::blocked_range<size_t>(0, voxels.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        std::vector<FloatGrid::ConstAccessor> snow, solid;
+        for (size_t g = 0; g < grids; ++g) {
+          snow.emplace_back(grids_[g]->tree());
+          solid.emplace_back(solids[g]->tree());
+        }
+        std::vector<double> v(grids * corners);
+        for (size_t n = r.begin(); n < r.end(); ++n) {
+          const Coord& c = voxels[n];
+          // A voxel whose snow is its solid in every grid cannot be cut (the cut never goes
+          // below a solid): no cone to test.
+          bool cuttable = false;
+          float u0 = 0.0f;
+          for (size_t g = 0; g < grids; ++g) {
+            const float s = snow[g].getValue(c);
+            cuttable = cuttable || s < solid[g].getValue(c);
+            u0 = g == 0 ? s : std::min(u0, s);
+          }
+          if (!cuttable || !(u0 > -w) || !(u0 < w)) continue;
+          for (size_t g = 0; g < grids; ++g)
+            for (size_t i = 0; i < corners; ++i)
+              v[g * corners + i] = snow[g].getValue(c + cone.offsets[i]);
+          // The union's trilinear phi at each cone point (as UnionField::phi), its maximum.
+          double m = u0;
+          for (const ConeStencil::Point& q : cone.points) {
+            double best = 0.0;
+            for (size_t g = 0; g < grids; ++g) {
+              const double* a = v.data() + g * corners;
+              const double v000 = a[q.corner[0]], v100 = a[q.corner[1]];
+              const double v010 = a[q.corner[2]], v110 = a[q.corner[3]];
+              const double v001 = a[q.corner[4]], v101 = a[q.corner[5]];
+              const double v011 = a[q.corner[6]], v111 = a[q.corner[7]];
+              const double x00 = v000 + q.fx * (v100 - v000), x10 = v010 + q.fx * (v110 - v010);
+              const double x01 = v001 + q.fx * (v101 - v001), x11 = v011 + q.fx * (v111 - v011);
+              const double y0 = x00 + q.fy * (x10 - x00), y1 = x01 + q.fy * (x11 - x01);
+              const double phi = y0 + q.fz * (y1 - y0);
+              if (g == 0 || phi < best) best = phi;
+            }
+            m = std::max(m, best);
+          }
+          if (m > double(u0) + 1e-6 * dx_) eroded[n] = float(std::min(m, w_));
+        }
+      });
   std::vector<Change> changes;
   for (size_t n = 0; n < voxels.size(); ++n)
     if (!std::isnan(eroded[n])) changes.push_back({voxels[n], eroded[n]});

@@ -101,9 +101,20 @@ class LocalLevelSetUpdater {
   double sweep(size_t object, std::vector<Coord>& changed, std::vector<Rec>* recs);
   /// relax(): the recent interface voxels whose normal is further than acos(@a cosT) from @a up.
   std::vector<Coord> steepVoxels(const Vec3d& up, double cosT) const;
-  /// relax(): max of phi over @a cone at each of @a voxels, where it exceeds phi.
-  std::vector<Change> coneErosion(const std::vector<Coord>& voxels,
-                                  const std::vector<Vec3d>& cone) const;
+  /// relax(): a cone's points as trilinear reads of voxels at fixed offsets from a voxel.
+  struct ConeStencil {
+    ConeStencil(const std::vector<Vec3d>& cone, double dx);
+    struct Point {
+      int corner[8];  ///< indices into offsets, in UnionField::phi's corner order
+      double fx, fy, fz;
+    };
+    std::vector<Coord> offsets;  ///< the distinct voxels the cone reads, from its apex voxel
+    std::vector<Point> points;
+  };
+  /// relax(): max of phi over @a cone at each of @a voxels, where it exceeds phi; a voxel
+  /// whose snow is its solid in every grid of @a solids is left out (it cannot be cut).
+  std::vector<Change> coneErosion(const std::vector<Coord>& voxels, const ConeStencil& cone,
+                                  const std::vector<const FloatGrid*>& solids) const;
   /// relax(): write @a changes, never below @a solids, and group the loss in cells of @a cell.
   std::vector<Removal> writeErosion(const std::vector<Change>& changes,
                                     const std::vector<const FloatGrid*>& solids, const Vec3d& up,
