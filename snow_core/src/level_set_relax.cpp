@@ -151,50 +151,45 @@ std::vector<LocalLevelSetUpdater::Change> LocalLevelSetUpdater::coneErosion(
   const float w = float(w_);
   // Each voxel reads the frozen field only: in parallel, one accessor set per task.
   std::vector<float> eroded(voxels.size(), std::numeric_limits<float>::quiet_NaN());
-  tbb::parallel_for(
-      tbb::blocked_range<size_t>(0, voxels.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
-        std::vector<FloatGrid::ConstAccessor> snow, solid;
+  auto erode = [&](const tbb::blocked_range<size_t>& r) {
+    std::vector<FloatGrid::ConstAccessor> snow, solid;
+    for (size_t g = 0; g < grids; ++g) {
+      snow.emplace_back(grids_[g]->tree());
+      solid.emplace_back(solids[g]->tree());
+    }
+    std::vector<double> v(grids * corners);
+    for (size_t n = r.begin(); n < r.end(); ++n) {
+      const Coord& c = voxels[n];
+      // A voxel whose snow is its solid in every grid cannot be cut (the cut never goes below
+      // a solid): no cone to test.
+      bool cuttable = false;
+      float u0 = 0.0f;
+      for (size_t g = 0; g < grids; ++g) {
+        const float s = snow[g].getValue(c);
+        cuttable = cuttable || s < solid[g].getValue(c);
+        u0 = g == 0 ? s : std::min(u0, s);
+      }
+      if (!cuttable || !(u0 > -w) || !(u0 < w)) continue;
+      for (size_t g = 0; g < grids; ++g)
+        for (size_t i = 0; i < corners; ++i)
+          v[g * corners + i] = snow[g].getValue(c + cone.offsets[i]);
+      // The union's trilinear phi at each cone point (as UnionField::phi), its maximum.
+      double m = u0;
+      for (const ConeStencil::Point& q : cone.points) {
+        double best = 0.0;
         for (size_t g = 0; g < grids; ++g) {
-          snow.emplace_back(grids_[g]->tree());
-          solid.emplace_back(solids[g]->tree());
+          const double* a = v.data() + g * corners;
+          double cell[8];
+          for (int k = 0; k < 8; ++k) cell[k] = a[q.corner[k]];
+          const double phi = trilinear(cell, q.fx, q.fy, q.fz);
+          if (g == 0 || phi < best) best = phi;
         }
-        std::vector<double> v(grids * corners);
-        for (size_t n = r.begin(); n < r.end(); ++n) {
-          const Coord& c = voxels[n];
-          // A voxel whose snow is its solid in every grid cannot be cut (the cut never goes
-          // below a solid): no cone to test.
-          bool cuttable = false;
-          float u0 = 0.0f;
-          for (size_t g = 0; g < grids; ++g) {
-            const float s = snow[g].getValue(c);
-            cuttable = cuttable || s < solid[g].getValue(c);
-            u0 = g == 0 ? s : std::min(u0, s);
-          }
-          if (!cuttable || !(u0 > -w) || !(u0 < w)) continue;
-          for (size_t g = 0; g < grids; ++g)
-            for (size_t i = 0; i < corners; ++i)
-              v[g * corners + i] = snow[g].getValue(c + cone.offsets[i]);
-          // The union's trilinear phi at each cone point (as UnionField::phi), its maximum.
-          double m = u0;
-          for (const ConeStencil::Point& q : cone.points) {
-            double best = 0.0;
-            for (size_t g = 0; g < grids; ++g) {
-              const double* a = v.data() + g * corners;
-              const double v000 = a[q.corner[0]], v100 = a[q.corner[1]];
-              const double v010 = a[q.corner[2]], v110 = a[q.corner[3]];
-              const double v001 = a[q.corner[4]], v101 = a[q.corner[5]];
-              const double v011 = a[q.corner[6]], v111 = a[q.corner[7]];
-              const double x00 = v000 + q.fx * (v100 - v000), x10 = v010 + q.fx * (v110 - v010);
-              const double x01 = v001 + q.fx * (v101 - v001), x11 = v011 + q.fx * (v111 - v011);
-              const double y0 = x00 + q.fy * (x10 - x00), y1 = x01 + q.fy * (x11 - x01);
-              const double phi = y0 + q.fz * (y1 - y0);
-              if (g == 0 || phi < best) best = phi;
-            }
-            m = std::max(m, best);
-          }
-          if (m > double(u0) + 1e-6 * dx_) eroded[n] = float(std::min(m, w_));
-        }
-      });
+        m = std::max(m, best);
+      }
+      if (m > double(u0) + 1e-6 * dx_) eroded[n] = float(std::min(m, w_));
+    }
+  };
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, voxels.size(), 64), erode);
   std::vector<Change> changes;
   for (size_t n = 0; n < voxels.size(); ++n)
     if (!std::isnan(eroded[n])) changes.push_back({voxels[n], eroded[n]});

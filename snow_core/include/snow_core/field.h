@@ -22,6 +22,15 @@ using Vec3d = openvdb::math::Vec3d;
 /// measure every snow volume and deposit gain is summed with.
 inline double rampHeaviside(double phi, double dx) { return std::clamp(0.5 - phi / dx, 0.0, 1.0); }
 
+/// Trilinear blend of the eight corners @a v of a cell (index bit 0 steps x, bit 1 y, bit 2 z)
+/// at fractions (@a fx, @a fy, @a fz) across it.
+inline double trilinear(const double v[8], double fx, double fy, double fz) {
+  const double x00 = v[0] + fx * (v[1] - v[0]), x10 = v[2] + fx * (v[3] - v[2]);
+  const double x01 = v[4] + fx * (v[5] - v[4]), x11 = v[6] + fx * (v[7] - v[6]);
+  const double y0 = x00 + fy * (x10 - x00), y1 = x01 + fy * (x11 - x01);
+  return y0 + fz * (y1 - y0);
+}
+
 /// Hash of a voxel coordinate, for unordered containers of voxels.
 struct CoordHash {
   size_t operator()(const Coord& c) const {
@@ -65,14 +74,9 @@ class UnionField {
     const Coord c(int(std::floor(s.x())), int(std::floor(s.y())), int(std::floor(s.z())));
     const double fx = s.x() - c.x(), fy = s.y() - c.y(), fz = s.z() - c.z();
     auto& a = acc_[g];
-    const double v000 = a.getValue(c), v100 = a.getValue(c.offsetBy(1, 0, 0));
-    const double v010 = a.getValue(c.offsetBy(0, 1, 0)), v110 = a.getValue(c.offsetBy(1, 1, 0));
-    const double v001 = a.getValue(c.offsetBy(0, 0, 1)), v101 = a.getValue(c.offsetBy(1, 0, 1));
-    const double v011 = a.getValue(c.offsetBy(0, 1, 1)), v111 = a.getValue(c.offsetBy(1, 1, 1));
-    const double x00 = v000 + fx * (v100 - v000), x10 = v010 + fx * (v110 - v010);
-    const double x01 = v001 + fx * (v101 - v001), x11 = v011 + fx * (v111 - v011);
-    const double y0 = x00 + fy * (x10 - x00), y1 = x01 + fy * (x11 - x01);
-    return y0 + fz * (y1 - y0);
+    double v[8];
+    for (int k = 0; k < 8; ++k) v[k] = a.getValue(c.offsetBy(k & 1, (k >> 1) & 1, (k >> 2) & 1));
+    return trilinear(v, fx, fy, fz);
   }
 
   /// Index of the grid with the smallest phi at @a p (the object a package hit).

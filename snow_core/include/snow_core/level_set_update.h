@@ -105,7 +105,7 @@ class LocalLevelSetUpdater {
   struct ConeStencil {
     ConeStencil(const std::vector<Vec3d>& cone, double dx);
     struct Point {
-      int corner[8];  ///< indices into offsets, in UnionField::phi's corner order
+      int corner[8];  ///< indices into offsets, in trilinear()'s corner order (field.h)
       double fx, fy, fz;
     };
     std::vector<Coord> offsets;  ///< the distinct voxels the cone reads, from its apex voxel
