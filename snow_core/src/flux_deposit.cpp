@@ -136,10 +136,16 @@ double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& ow
           if (zn > 0.0) list.push_back({t, wk});
           continue;
         }
+        // A voxel whose gradient is too weak to give it a normal (the axis of a pit or a crack
+        // narrower than a voxel) has no face of its own to refuse the layer, so it grows with
+        // its neighbours. Left out, it would stay on the interface while they grow round it,
+        // and the pit would deepen by a layer every sub-step.
         const Vec3d g = ownGrad(t);
         const double gl = g.length();
-        if (!(gl > 0.5) || g.dot(nc) <= 0.5 * gl) continue;  // another face
-        if (g.dot(s.up) < s.minUp * gl) continue;            // steeper than snow rests on
+        if (gl > 0.5) {
+          if (g.dot(nc) <= 0.5 * gl) continue;       // another face
+          if (g.dot(s.up) < s.minUp * gl) continue;  // steeper than snow rests on
+        }
         list.push_back({t, wk});
         const float u = uni.voxel(t);
         if (std::fabs(u) < eps) norm += wk * delta(u) * uni.gradVoxel(t).length() * dx3;

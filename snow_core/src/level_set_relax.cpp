@@ -196,6 +196,20 @@ std::vector<LocalLevelSetUpdater::Change> LocalLevelSetUpdater::coneErosion(
   return changes;
 }
 
+bool LocalLevelSetUpdater::unresolvedGap(const Coord& c) {
+  const double u = others(acc_.size(), c);
+  if (!(u > 0.0)) return false;
+  for (int a = 0; a < 3; ++a) {
+    Coord e(0, 0, 0);
+    e[a] = 1;
+    const double lo = others(acc_.size(), c - e), hi = others(acc_.size(), c + e);
+    if (!(lo < 0.0) || !(hi < 0.0)) continue;
+    // The air of the linear interpolants from c to either neighbour, in voxels.
+    if (u / (u - lo) + u / (u - hi) < kUnresolvedGap) return true;
+  }
+  return false;
+}
+
 std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::writeErosion(
     const std::vector<Change>& changes, const std::vector<const FloatGrid*>& solids,
     const Vec3d& up, double cell) {
@@ -208,30 +222,47 @@ std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::writeErosion(
     Vec3d sum{0.0};
   };
   std::unordered_map<Coord, Cell, CoordHash> cells;
-  for (const Change& ch : changes) {
-    const float before = uni(ch.ijk);
-    bool changed = false;
-    for (size_t g = 0; g < acc_.size(); ++g) {
-      const float old = acc_[g].getValue(ch.ijk);
+  const size_t grids = acc_.size();
+  auto set = [&](size_t g, const Coord& c, float v) {
+    if (v >= w)
+      acc_[g].setValueOff(c, w);
+    else
+      acc_[g].setValueOn(c, v);
+  };
+  // Write every cut, keeping the old values, then take back the cuts that opened air the grid
+  // does not resolve.
+  std::vector<float> before(changes.size()), old(changes.size() * grids);
+  std::vector<bool> changed(changes.size(), false);
+  for (size_t n = 0; n < changes.size(); ++n) {
+    const Change& ch = changes[n];
+    before[n] = uni(ch.ijk);
+    for (size_t g = 0; g < grids; ++g) {
+      old[n * grids + g] = acc_[g].getValue(ch.ijk);
       // Never below the solid: the snow grid is snow union solid.
-      const float nv = std::max(old, std::min(ch.value, sacc[g].getValue(ch.ijk)));
-      if (!(nv > old)) continue;
-      if (nv >= w)
-        acc_[g].setValueOff(ch.ijk, w);
-      else
-        acc_[g].setValueOn(ch.ijk, nv);
-      changed = true;
+      const float nv = std::max(old[n * grids + g], std::min(ch.value, sacc[g].getValue(ch.ijk)));
+      if (!(nv > old[n * grids + g])) continue;
+      set(g, ch.ijk, nv);
+      changed[n] = true;
     }
+  }
+  for (size_t n = 0; n < changes.size(); ++n) {
+    if (!changed[n] || !unresolvedGap(changes[n].ijk)) continue;
+    for (size_t g = 0; g < grids; ++g) set(g, changes[n].ijk, old[n * grids + g]);
+    changed[n] = false;
+  }
+  for (size_t n = 0; n < changes.size(); ++n) {
+    if (!changed[n]) continue;
+    const Change& ch = changes[n];
     // The cut is new surface: the next relax() checks it (a face taller than the cone is
     // shaved a layer per pass). Its new interface runs between a cut voxel and the uncut ones
     // beside it, which may now be the steep side: both are checked.
-    if (changed && trackRecent_) {
+    if (trackRecent_) {
       recent_.push_back(ch.ijk);
       for (const Coord& o : {Coord(1, 0, 0), Coord(-1, 0, 0), Coord(0, 1, 0), Coord(0, -1, 0),
                              Coord(0, 0, 1), Coord(0, 0, -1)})
         recent_.push_back(ch.ijk + o);
     }
-    const double lost = (heaviside(before) - heaviside(uni(ch.ijk))) * dx_ * dx_ * dx_;
+    const double lost = (heaviside(before[n]) - heaviside(uni(ch.ijk))) * dx_ * dx_ * dx_;
     if (!(lost > 0.0)) continue;
     const Vec3d p(ch.ijk.x() * dx_, ch.ijk.y() * dx_, ch.ijk.z() * dx_);
     const Coord key(int(std::floor(p.x() / cell)), int(std::floor(p.y() / cell)),

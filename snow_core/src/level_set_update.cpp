@@ -11,27 +11,9 @@
 #include <unordered_map>
 
 #include "snow_core/field.h"
+#include "snow_core/interior_sweep.h"
 
 namespace snow {
-
-namespace {
-/// First-order Godunov update of |grad D| = 1 (distance D = -phi) from the smaller neighbour
-/// value on each axis, @a a (reordered in place).
-double godunov(double a[3], double h) {
-  std::sort(a, a + 3);
-  double d = a[0] + h;
-  if (d > a[1]) {
-    d = 0.5 * (a[0] + a[1] + std::sqrt(std::max(0.0, 2 * h * h - (a[0] - a[1]) * (a[0] - a[1]))));
-    if (d > a[2]) {
-      const double s = a[0] + a[1] + a[2];
-      const double q = a[0] * a[0] + a[1] * a[1] + a[2] * a[2] - h * h;
-      d = (s + std::sqrt(std::max(0.0, s * s - 3.0 * q))) / 3.0;
-    }
-  }
-  return d;
-}
-
-}  // namespace
 
 LocalLevelSetUpdater::LocalLevelSetUpdater(const std::vector<FloatGrid*>& snow, double voxelSize,
                                            double halfWidth)
@@ -213,85 +195,19 @@ double LocalLevelSetUpdater::renormalize() {
 }
 
 double LocalLevelSetUpdater::sweep(size_t o, std::vector<Coord>& ch, std::vector<Rec>* recs) {
-  const float w = float(w_);
-  const double h = dx_;
-  double delta = 0.0;
-  static const Coord kNb[6] = {Coord(1, 0, 0),  Coord(-1, 0, 0), Coord(0, 1, 0),
-                               Coord(0, -1, 0), Coord(0, 0, 1),  Coord(0, 0, -1)};
-  std::sort(ch.begin(), ch.end());
-  ch.erase(std::unique(ch.begin(), ch.end()), ch.end());
+  const InteriorSweep sw = sweepInterior(*grids_[o], ch, dx_, w_);
   auto& acc = acc_[o];
-  // Interior voxels not touching the interface: their |phi| may be too small after min.
-  std::vector<Coord> in;
-  std::vector<float> before;
-  for (const Coord& c : ch) {
-    const float v = acc.getValue(c);
-    if (!(v < 0.0f) || v <= -w) continue;
-    bool interior = true;
-    for (const Coord& nb : kNb)
-      if (!(acc.getValue(c + nb) < 0.0f)) {
-        interior = false;
-        break;
-      }
-    if (!interior) continue;
-    in.push_back(c);
-    before.push_back(v);
-  }
-  // Sweep on flat arrays: each voxel's six neighbours are either swept voxels (an index into
-  // `in`) or fixed values read once from the tree.
-  const size_t m = in.size();
-  std::vector<float> val(m, -w), fixed(6 * m);
-  std::vector<int64_t> idx(6 * m, -1);
-  std::unordered_map<Coord, int64_t, CoordHash> where(2 * m);
-  for (size_t n = 0; n < m; ++n) where.emplace(in[n], int64_t(n));
-  for (size_t n = 0; n < m; ++n)
-    for (int q = 0; q < 6; ++q) {
-      const Coord nc = in[n] + kNb[q];
-      const auto it = where.find(nc);
-      if (it != where.end())
-        idx[6 * n + q] = it->second;
-      else
-        fixed[6 * n + q] = acc.getValue(nc);
-    }
-  auto neighbour = [&](size_t n, int q) {
-    const int64_t i = idx[6 * n + q];
-    return i >= 0 ? val[size_t(i)] : fixed[6 * n + q];
-  };
-  const int passes = 2 * int(std::ceil(w_ / dx_)) + 4;
-  for (int pass = 0; pass < passes; ++pass) {
-    double change = 0.0;
-    const bool fwd = (pass % 2) == 0;
-    for (size_t k = 0; k < m; ++k) {
-      const size_t n = fwd ? k : m - 1 - k;
-      double a[3];
-      for (int ax = 0; ax < 3; ++ax) {
-        const double lo = -double(neighbour(n, 2 * ax));
-        const double hi = -double(neighbour(n, 2 * ax + 1));
-        a[ax] = std::min(lo, hi);
-      }
-      const double dnew = godunov(a, h);
-      const double dold = -double(val[n]);
-      if (dnew < dold) {
-        val[n] = -float(dnew);
-        change = std::max(change, dold - dnew);
-      }
-    }
-    if (change < 1e-6 * h) break;
-  }
-  for (size_t n = 0; n < m; ++n) {
-    const Coord& c = in[n];
-    // Snow is only ever added, so |phi| only grows inside: min(old, psi) is a bound the
-    // first-order sweep must not raise (it under-estimates depth near curved solids).
-    const float v = std::min(val[n], before[n]);
-    if (recs && v != before[n]) recs->push_back({c, before[n], acc.isValueOn(c)});
-    if (v <= -w)
-      acc.setValueOff(c, -w);
+  double delta = 0.0;
+  for (const InteriorSweep::Deepened& d : sw.deepened) {
+    if (recs) recs->push_back({d.ijk, d.before, acc.isValueOn(d.ijk)});
+    if (d.after <= -float(w_))
+      acc.setValueOff(d.ijk, -float(w_));
     else
-      acc.setValueOn(c, v);
-    const float mo = others(o, c);
-    delta += heaviside(std::min(v, mo)) - heaviside(std::min(before[n], mo));
+      acc.setValueOn(d.ijk, d.after);
+    const float mo = others(o, d.ijk);
+    delta += heaviside(std::min(d.after, mo)) - heaviside(std::min(d.before, mo));
   }
-  renormalized_ += in.size();
+  renormalized_ += sw.swept;
   return delta * dx_ * dx_ * dx_;
 }
 

@@ -7,6 +7,7 @@ import pytest
 import snow_core as sc
 from tests.helpers.edges import PLATEAU, rise_width, shadow_edge
 from tests.helpers.meshes import box, icosphere
+from tests.helpers.shafts import needle_shafts
 from tests.helpers.volumes import closes
 
 CALM = sc.Wind(speed=0.0)
@@ -140,6 +141,27 @@ def test_flux_sphere_holds_the_slope_bound_and_closes():
     cover = (scene.sample_phi(probe) < 0).reshape(E.shape).mean(axis=0)
     assert cover[np.degrees(el) < sc.theta_aor_deg(-8.0) - 5].max() == 0.0
     assert cover[-1] == 1.0  # the cap is covered
+
+
+def test_wet_snow_on_a_sphere_grows_no_needle_shafts():
+    """At -2 C the repose cone is a needle (83.9 deg, its axis on the voxel centres below): a
+    pinhole under a voxel wide, cut open, undermines every cone above it, and the cuts copy it
+    upwards. Growth and relaxation must close such pinholes, not keep them: before they did,
+    three stages left 93 voxels in shafts three or more high (9 / 57 / 93 after stages 0 / 1 /
+    2), now 0 / 1 / 5. One in a thousand of the interface voxels is the bound: a shaft the
+    cuts copy is a cone's depth tall (5 voxels here), so a handful of shafts exceeds it."""
+    scene = sc.Scene(voxel_size=0.02, half_width=3)
+    scene.add_object("ground", *box((-0.8, -0.8, -0.2), (0.8, 0.8, 0.0)), 0.5)
+    scene.add_object("sphere", *icosphere((0, 0, 0.5), 0.5, 4), 0.5)
+    for stage in range(3):
+        p = flux_params(
+            0.15 * 1.2**2, (-0.6, -0.6, 1.3), (1.2, 0, 0), (0, 1.2, 0), 20000, radius=0.05,
+            temperature=-2.0, stage=stage,
+        )  # fmt: skip
+        stats = scene.run_stage(CALM, p)
+        assert closes(stats) < 1e-3
+    shafts, interface = needle_shafts(scene)
+    assert shafts <= 1e-3 * interface
 
 
 def test_flux_snow_volume_is_what_the_packages_brought_when_piles_are_packed():

@@ -116,9 +116,16 @@ class LocalLevelSetUpdater {
   std::vector<Change> coneErosion(const std::vector<Coord>& voxels, const ConeStencil& cone,
                                   const std::vector<const FloatGrid*>& solids) const;
   /// relax(): write @a changes, never below @a solids, and group the loss in cells of @a cell.
+  /// A cut that leaves air narrower than the grid resolves is taken back (unresolvedGap()).
   std::vector<Removal> writeErosion(const std::vector<Change>& changes,
                                     const std::vector<const FloatGrid*>& solids, const Vec3d& up,
                                     double cell);
+  /// relax(): whether voxel @a c of the union is air between snow on both sides along an axis,
+  /// with the air of the linear interpolants narrower than kUnresolvedGap voxels. Such a gap
+  /// (a pinhole the deposits left) is not a slope's foot: cut open, it would undermine every
+  /// cone above it, and the cuts, reading it, copy it upwards as a shaft a needle wide.
+  bool unresolvedGap(const Coord& c);
+  static constexpr double kUnresolvedGap = 0.5;
   void keep(size_t object, const std::vector<Rec>& recs, const std::vector<Coord>& touched);
   void undo(size_t object, const std::vector<Rec>& recs);
   float others(size_t object, const Coord& ijk);
