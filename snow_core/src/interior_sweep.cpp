@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <unordered_map>
 
 #include "snow_core/field.h"
 
@@ -56,14 +55,13 @@ InteriorSweep sweepInterior(const FloatGrid& grid, std::vector<Coord>& voxels, d
   const size_t m = in.size();
   std::vector<float> val(m, -fw), fixed(6 * m);
   std::vector<int64_t> idx(6 * m, -1);
-  std::unordered_map<Coord, int64_t, CoordHash> where(2 * m);
-  for (size_t n = 0; n < m; ++n) where.emplace(in[n], int64_t(n));
+  // `in` is sorted (a filter of the sorted voxels): find a neighbour by bisection.
   for (size_t n = 0; n < m; ++n)
     for (int q = 0; q < 6; ++q) {
       const Coord nc = in[n] + kNb[q];
-      const auto it = where.find(nc);
-      if (it != where.end())
-        idx[6 * n + q] = it->second;
+      const auto it = std::lower_bound(in.begin(), in.end(), nc);
+      if (it != in.end() && *it == nc)
+        idx[6 * n + q] = int64_t(it - in.begin());
       else
         fixed[6 * n + q] = acc.getValue(nc);
     }
