@@ -2,13 +2,9 @@
 // angle-of-repose relaxation is in level_set_relax.cpp.
 #include "snow_core/level_set_update.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <unordered_map>
 
 #include "snow_core/field.h"
 #include "snow_core/interior_sweep.h"

@@ -2,12 +2,11 @@
 /// @file interior_sweep.h
 /// @brief Deepening of a level set's interior voxels to the first-order distance from their
 /// neighbours (a local fast sweep of the Godunov eikonal update).
-/// @details Writing snow by a union (min with a deposit's distance) or an offset (phi - h)
-/// keeps the interface right, but inside it under-estimates the depth where the old surface
-/// got buried: a voxel that was at the interface keeps a value near zero (a ghost interface).
-/// Such a voxel reads as interface to the gradient and the repose cone, and the re-distancing
-/// by LevelSetTracker cannot lift it (its sign function vanishes at zero). The sweep recomputes
-/// the interior voxels from their neighbours instead, the interface voxels held fixed.
+/// @details Writing snow by a union (min with a deposit's distance) keeps the interface right,
+/// but inside it under-estimates the depth where the old surface got buried: a voxel that was
+/// at the interface keeps a value near zero (a ghost interface), which reads as interface to
+/// the gradient and the repose cone. The sweep recomputes the interior voxels from their
+/// neighbours, the interface voxels held fixed.
 /// Requires: a narrow-band level set of half width @a w [m] (interior values at least -w).
 
 #include <openvdb/openvdb.h>
