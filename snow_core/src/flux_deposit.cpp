@@ -24,6 +24,10 @@ struct Weighted {
 /// then added in source order, so the sums do not depend on the thread count.
 constexpr size_t kChunk = 8192;
 
+/// The most kernel entries (24 bytes each) a sub-step keeps from spreading to capping, so
+/// that the capped sources are not weighed twice: 384 MiB.
+constexpr size_t kKeptWeights = size_t(1) << 24;
+
 Vec3d centre(const Coord& c, double dx) { return Vec3d(c.x(), c.y(), c.z()) * dx; }
 
 }  // namespace
@@ -100,11 +104,15 @@ struct Spreader {
 double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& own, UnionField& uni,
                          std::vector<Weighted>& list) const {
   FloatGrid::ConstAccessor oa = own.getConstAccessor();
-  auto ownGrad = [&](const Coord& t) {
-    return Vec3d(oa.getValue(t.offsetBy(1, 0, 0)) - oa.getValue(t.offsetBy(-1, 0, 0)),
-                 oa.getValue(t.offsetBy(0, 1, 0)) - oa.getValue(t.offsetBy(0, -1, 0)),
-                 oa.getValue(t.offsetBy(0, 0, 1)) - oa.getValue(t.offsetBy(0, 0, -1))) *
-           (0.5 / dx);
+  // The union of the snow grids is the own grid's value, lowered by the others': its voxel
+  // and its six neighbours are read once for both the own normal and the union's area.
+  const size_t self = size_t(std::find(grids.begin(), grids.end(), &own) - grids.begin());
+  const Coord step[6] = {Coord(1, 0, 0),  Coord(-1, 0, 0), Coord(0, 1, 0),
+                         Coord(0, -1, 0), Coord(0, 0, 1),  Coord(0, 0, -1)};
+  auto lower = [&](float v, const Coord& t) {
+    for (size_t g = 0; g < grids.size(); ++g)
+      if (g != self) v = std::min(v, uni.voxel(g, t));
+    return v;
   };
   const Vec3d at = src.at, nc = src.normal;
   const double below = -w - 0.5 * dx, above = w + 2.0 * dx;  // the reach across n_c
@@ -140,15 +148,21 @@ double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& ow
         // narrower than a voxel) has no face of its own to refuse the layer, so it grows with
         // its neighbours. Left out, it would stay on the interface while they grow round it,
         // and the pit would deepen by a layer every sub-step.
-        const Vec3d g = ownGrad(t);
+        float n6[6];
+        for (int k = 0; k < 6; ++k) n6[k] = oa.getValue(t + step[k]);
+        const Vec3d g = Vec3d(n6[0] - n6[1], n6[2] - n6[3], n6[4] - n6[5]) * (0.5 / dx);
         const double gl = g.length();
         if (gl > 0.5) {
           if (g.dot(nc) <= 0.5 * gl) continue;       // another face
           if (g.dot(s.up) < s.minUp * gl) continue;  // steeper than snow rests on
         }
         list.push_back({t, wk});
-        const float u = uni.voxel(t);
-        if (std::fabs(u) < eps) norm += wk * delta(u) * uni.gradVoxel(t).length() * dx3;
+        const float u = lower(v, t);
+        if (std::fabs(u) < eps) {
+          for (int k = 0; k < 6; ++k) n6[k] = lower(n6[k], t + step[k]);
+          const Vec3d gu = Vec3d(n6[0] - n6[1], n6[2] - n6[3], n6[4] - n6[5]) * (0.5 * (1.0 / dx));
+          norm += wk * delta(u) * gu.length() * dx3;
+        }
       }
   return norm;
 }
@@ -191,15 +205,21 @@ void chunkShares(const Spreader& sp, const DoubleGrid& first, double cap,
 /// Thickness [m] per voxel of object @a o from its sources, summed in source order. @a norms
 /// gets each source's interface norm, 0 for a stray (too little interface of its object in
 /// reach: h = V W / norm is unbounded as norm goes to 0, so it is packed instead); the volume
-/// laid is added to @a spread. The kernel lists are computed chunk by chunk and dropped: a
-/// sub-step's lists of all sources would not fit in memory.
+/// laid is added to @a spread. The kernel lists are computed chunk by chunk; they go to @a kept
+/// (one per source) for capObject while they fit in kKeptWeights entries, and are dropped
+/// otherwise (then @a kept is empty): a sub-step's lists of many sources would not fit in
+/// memory.
 DoubleGrid::Ptr layObject(const Spreader& sp, const FloatGrid& own,
                           const std::vector<FluxAccumulator::Source>& src,
-                          std::vector<double>& norms, double& spread) {
+                          std::vector<double>& norms, double& spread,
+                          std::vector<std::vector<Weighted>>& kept) {
   DoubleGrid::Ptr thick = DoubleGrid::create(0.0);
   DoubleGrid::Accessor hacc = thick->getAccessor();
   const size_t n = src.size();
   norms.assign(n, 0.0);
+  kept.assign(n, {});
+  size_t entries = 0;
+  bool keep = true;
   std::vector<std::vector<Weighted>> lists;
   for (size_t c0 = 0; c0 < n; c0 += kChunk) {
     const size_t c1 = std::min(n, c0 + kChunk);
@@ -212,32 +232,40 @@ DoubleGrid::Ptr layObject(const Spreader& sp, const FloatGrid& own,
       for (const Weighted& t : lists[i - c0])
         hacc.setValueOn(t.ijk, hacc.getValue(t.ijk) + k * t.weight);
       spread += src[i].volume;
+      entries += lists[i - c0].size();
+      keep = keep && entries <= kKeptWeights;
+      if (keep) kept[i] = std::move(lists[i - c0]);
     }
+    if (!keep) kept.clear();
   }
   return thick;
 }
 
 /// Scale the sources of @a thick (layObject's, with their @a norms) back to their shares
 /// within @a cap (chunkShares), which go to @a share: only the sources within the kernel's
-/// reach of a voxel over the cap change, so only they are weighed again, and what they take
-/// back is subtracted from @a thick and @a spread in source order.
+/// reach of a voxel over the cap change, so only they are weighed, again unless their lists
+/// are in @a kept (layObject's, taken from it), and what they take back is subtracted from
+/// @a thick and @a spread in source order.
 void capObject(const Spreader& sp, const FloatGrid& own,
                const std::vector<FluxAccumulator::Source>& src, const std::vector<double>& norms,
-               double cap, DoubleGrid& thick, std::vector<double>& share, double& spread) {
+               std::vector<std::vector<Weighted>>& kept, double cap, DoubleGrid& thick,
+               std::vector<double>& share, double& spread) {
+  // With the lists kept, every laid source is weighed (its list says whether it reaches a
+  // voxel over the cap); without, only those within the kernel's reach of one.
   openvdb::MaskGrid over(false);
-  {
+  if (kept.empty()) {
     openvdb::MaskGrid::Accessor m = over.getAccessor();
     for (auto it = thick.cbeginValueOn(); it; ++it)
       if (*it > cap) m.setValueOn(it.getCoord());
+    openvdb::tools::dilateActiveValues(over.tree(), sp.reach, openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                       openvdb::tools::IGNORE_TILES);
   }
-  openvdb::tools::dilateActiveValues(over.tree(), sp.reach, openvdb::tools::NN_FACE_EDGE_VERTEX,
-                                     openvdb::tools::IGNORE_TILES);
   std::vector<FluxAccumulator::Source> near;
   std::vector<size_t> index;
   {
     openvdb::MaskGrid::ConstAccessor m = over.getConstAccessor();
     for (size_t i = 0; i < src.size(); ++i)
-      if (norms[i] > 0.0 && m.isValueOn(src[i].ijk)) {
+      if (norms[i] > 0.0 && (!kept.empty() || m.isValueOn(src[i].ijk))) {
         near.push_back(src[i]);
         index.push_back(i);
       }
@@ -249,7 +277,16 @@ void capObject(const Spreader& sp, const FloatGrid& own,
   std::vector<std::vector<Weighted>> lists;
   for (size_t c0 = 0; c0 < near.size(); c0 += kChunk) {
     const size_t c1 = std::min(near.size(), c0 + kChunk);
-    const std::vector<double> chunk = chunkWeights(sp, own, near, c0, c1, lists);
+    std::vector<double> chunk;
+    if (kept.empty()) {
+      chunk = chunkWeights(sp, own, near, c0, c1, lists);
+    } else {
+      lists.resize(c1 - c0);
+      for (size_t i = c0; i < c1; ++i) {
+        chunk.push_back(norms[index[i]]);
+        lists[i - c0] = std::move(kept[index[i]]);
+      }
+    }
     chunkShares(sp, thick, cap, chunk, c0, c1, lists, nearShare);
     for (size_t i = c0; i < c1; ++i) {
       if (nearShare[i] == 1.0) continue;
@@ -272,13 +309,14 @@ void capObject(const Spreader& sp, const FloatGrid& own,
 DoubleGrid::Ptr spreadObject(const Spreader& sp, size_t object, const FloatGrid& own,
                              const std::vector<FluxAccumulator::Source>& src, FluxLayer& out) {
   std::vector<double> norms, share;
+  std::vector<std::vector<Weighted>> kept;
   double spread = out.spread;  // summed on in source order, as for one object
-  DoubleGrid::Ptr thick = layObject(sp, own, src, norms, spread);
+  DoubleGrid::Ptr thick = layObject(sp, own, src, norms, spread, kept);
   const double cap = sp.s.thicknessCap;
   double top = 0.0;
   if (cap > 0.0)
     for (auto it = thick->cbeginValueOn(); it; ++it) top = std::max(top, *it);
-  if (top > cap) capObject(sp, own, src, norms, cap, *thick, share, spread);
+  if (top > cap) capObject(sp, own, src, norms, kept, cap, *thick, share, spread);
   out.spread = spread;
   DoubleGrid::ConstAccessor grown = thick->getConstAccessor();
   for (size_t i = 0; i < src.size(); ++i) {

@@ -82,8 +82,13 @@ LocalLevelSetUpdater::ConeStencil::ConeStencil(const std::vector<Vec3d>& cone, d
 std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::relax(
     const std::vector<const FloatGrid*>& solids, const Vec3d& down, double alphaRad,
     double triggerRad, double height, double cell) {
-  tbb::parallel_sort(recent_.begin(), recent_.end());
-  recent_.erase(std::unique(recent_.begin(), recent_.end()), recent_.end());
+  // A flux growth's region comes unique (a few million voxels): only a mix is sorted to dedupe.
+  // The seeds' order does not matter: what the cone reaches from them is sorted below.
+  if (!recentUnique_) {
+    tbb::parallel_sort(recent_.begin(), recent_.end());
+    recent_.erase(std::unique(recent_.begin(), recent_.end()), recent_.end());
+  }
+  recentUnique_ = true;  // empty from here on
   if (recent_.empty() || solids.size() != grids_.size()) {
     recent_.clear();
     return {};
@@ -257,6 +262,7 @@ std::vector<LocalLevelSetUpdater::Removal> LocalLevelSetUpdater::writeErosion(
     // shaved a layer per pass). Its new interface runs between a cut voxel and the uncut ones
     // beside it, which may now be the steep side: both are checked.
     if (trackRecent_) {
+      recentUnique_ = false;
       recent_.push_back(ch.ijk);
       for (const Coord& o : {Coord(1, 0, 0), Coord(-1, 0, 0), Coord(0, 1, 0), Coord(0, -1, 0),
                              Coord(0, 0, 1), Coord(0, 0, -1)})

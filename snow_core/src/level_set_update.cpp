@@ -89,8 +89,10 @@ void LocalLevelSetUpdater::keep(size_t object, const std::vector<Rec>& recs,
   auto& ch = changed_[object];
   for (const Rec& r : recs) ch.push_back(r.ijk);
   ch.insert(ch.end(), touched.begin(), touched.end());
-  if (trackRecent_)
+  if (trackRecent_) {
     for (const Rec& r : recs) recent_.push_back(r.ijk);
+    recentUnique_ = recentUnique_ && recs.empty();
+  }
   written_ += recs.size();
 }
 
@@ -175,7 +177,9 @@ double LocalLevelSetUpdater::apply(Deposit& d) {
 
 void LocalLevelSetUpdater::written(const std::vector<Coord>& voxels) {
   for (auto& a : acc_) a.clear();
-  if (trackRecent_) recent_.insert(recent_.end(), voxels.begin(), voxels.end());
+  if (!trackRecent_) return;
+  recentUnique_ = recent_.empty();
+  recent_.insert(recent_.end(), voxels.begin(), voxels.end());
 }
 
 double LocalLevelSetUpdater::renormalize() {

@@ -70,7 +70,7 @@ class LocalLevelSetUpdater {
   std::vector<Removal> relax(const std::vector<const FloatGrid*>& solids, const Vec3d& down,
                              double alphaRad, double triggerRad, double height, double cell);
   /// The grids were written by someone else (flux growth): forget cached tree nodes, and let
-  /// relax() look at @a voxels as if this updater had written them.
+  /// relax() look at @a voxels (unique) as if this updater had written them.
   void written(const std::vector<Coord>& voxels);
   /// Remember the voxels written for relax() (off by default).
   void trackForRelax(bool on) { trackRecent_ = on; }
@@ -136,6 +136,7 @@ class LocalLevelSetUpdater {
   double dx_, w_;
   std::vector<std::vector<Coord>> changed_;
   std::vector<Coord> recent_;  // written (or cut by relax()) since the last relax(), all objects
+  bool recentUnique_ = true;   // recent_ holds no voxel twice: relax() need not sort it
   bool trackRecent_ = false;
   size_t written_ = 0, renormalized_ = 0;
 };
