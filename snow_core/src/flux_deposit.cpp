@@ -337,6 +337,44 @@ DoubleGrid::Ptr spreadObject(const Spreader& sp, size_t object, const FloatGrid&
 /// distance to within |grad h|^2 / 2, and h varies by less than itself over the kernel.
 constexpr double kThinLayer = 0.1;
 
+/// Bound the active voxels of @a snow that @a mask marks by @a solid (snow is snow union solid),
+/// leaf by leaf in parallel: a voxel's bound reads and writes only itself, and the mask's
+/// leaves are the snow tree's (both 8^3), so no two threads share one. A masked voxel with no
+/// snow leaf (in a tile) goes to @a serial, which may change the topology.
+template <typename Serial>
+void boundLeaves(FloatGrid& snow, const FloatGrid& solid, const openvdb::MaskGrid& mask, float fw,
+                 Serial& serial) {
+  using MaskLeaf = openvdb::MaskGrid::TreeType::LeafNodeType;
+  std::vector<const MaskLeaf*> leaves;
+  mask.tree().getNodes(leaves);
+  std::vector<char> leafless(leaves.size(), 0);
+  tbb::parallel_for(
+      tbb::blocked_range<size_t>(0, leaves.size(), 8), [&](const tbb::blocked_range<size_t>& r) {
+        FloatGrid::ConstAccessor sa = solid.getConstAccessor();
+        for (size_t l = r.begin(); l < r.end(); ++l) {
+          FloatGrid::TreeType::LeafNodeType* leaf = snow.tree().probeLeaf(leaves[l]->origin());
+          if (!leaf) {
+            leafless[l] = 1;
+            continue;
+          }
+          for (auto it = leaves[l]->cbeginValueOn(); it; ++it) {
+            const openvdb::Index n = it.pos();
+            if (!leaf->isValueOn(n)) continue;
+            const float v = std::min(leaf->getValue(n), sa.getValue(it.getCoord()));
+            if (v <= -fw)
+              leaf->setValueOff(n, -fw);
+            else if (v >= fw)
+              leaf->setValueOff(n, fw);
+            else
+              leaf->setValueOn(n, v);
+          }
+        }
+      });
+  for (size_t l = 0; l < leaves.size(); ++l)
+    if (leafless[l])
+      for (auto it = leaves[l]->cbeginValueOn(); it; ++it) serial(it.getCoord());
+}
+
 /// phi <- phi - scale h in passes: each writes at most @a maxPass [m] of what every voxel still
 /// has to grow (a voxel thinner than that is done in the first pass, and later passes touch
 /// only the thicker ones), re-distances what it wrote and its neighbours, and bounds the result
@@ -400,7 +438,7 @@ int growPasses(const std::vector<FloatGrid*>& snow, const std::vector<const Floa
         tracker.setNormCount(2);
         tracker.normalize(&mask.tree());
       }
-      for (auto it = mask.cbeginValueOn(); it; ++it) bound(it.getCoord());
+      boundLeaves(*snow[o], *solids[o], mask, fw, bound);
     }
     passes = std::max(passes, pass);
   }
