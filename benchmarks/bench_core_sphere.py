@@ -1,6 +1,7 @@
 """snow_core benchmark: the `sphere` scene (radius 1 m on the ground) at the thesis's 128^3
-effective resolution (voxel 2 m / 128 = 1.5625 cm), run to saturation, then the cost of a
-level-set update at 128^3, 256^3 and 512^3 effective.
+effective resolution (voxel 2 m / 128 = 1.5625 cm), run to saturation (a stage that adds
+under 5 % to the snow on the sphere above its equator), then the cost of a level-set update
+at 128^3, 256^3 and 512^3 effective.
 
 Prints a summary and writes benchmarks/results/core_sphere.json (core_sphere_quick.json with
 --quick, so a quick run never replaces the full figures). Run:
@@ -55,26 +56,43 @@ def params(volume: float, stage: int, voxel: float, temperature: float, radius: 
     p.source_origin, p.source_u, p.source_v = (-1.2, -1.2, 2.6), (2.4, 0, 0), (0, 2.4, 0)
     p.package_radius = radius
     p.min_slide_radius = max(0.6 * radius, 0.9 * voxel)
+    # The flux spreads over its largest kernel, 3 voxels (4.7 cm), the nearest to the
+    # packages' own radius (5 cm): with 2 voxels, 10^5 packages a stage lay a layer lumpy
+    # enough on the cap's flanks that the relaxation cut 4-18 % of the snowfall a stage
+    # (2-6 % with 3), and the stages took 1.2-1.7x as long.
+    p.kernel_radius = 3.0
     return p
 
 
 def cap_volume(scene: sc.Scene, voxel: float) -> float:
-    """Snow volume on the sphere's upper half: depth over its footprint above z = 1."""
-    n = int(2.0 / voxel)
-    d = scene.depth_raster((-1.0, -1.0), voxel, n, n)
-    x = -1.0 + voxel * np.arange(n)
-    r2 = x[:, None] ** 2 + x[None, :] ** 2
-    return float(d[r2 < 0.8**2].sum() * voxel**2)
+    """Snow volume on the sphere's upper half (above its equator, z = 1), summed with the
+    one-voxel ramp Heaviside the core measures every volume with, a horizontal slab of voxel
+    centres at a time. A depth raster over the footprint would also count the snow that piles
+    up on the ground under the sphere's overhang, which grows for as long as snow slides off."""
+    n = int(np.ceil(1.2 / voxel))
+    x = voxel * np.arange(-n, n + 1)
+    gx, gy = np.meshgrid(x, x, indexing="ij")
+    top = scene.bounds()[1][2]
+    volume = 0.0
+    for k in range(int(np.ceil(1.0 / voxel)), int(np.floor(top / voxel)) + 1):
+        pts = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, k * voxel)], 1)
+        snow = np.clip(0.5 - scene.sample_phi(pts) / voxel, 0.0, 1.0)
+        solid = np.clip(0.5 - scene.sample_solid_phi(pts) / voxel, 0.0, 1.0)
+        volume += float((snow - solid).sum())
+    return volume * voxel**3
 
 
 def saturation(temperature: float, voxel: float, radius: float, stage_depth: float, stages: int):
     scene = scene_at(voxel)
     runs, caps = [], []
     t0 = time.perf_counter()
+    measuring = 0.0  # the cap's measure, left out of the wall time
     for k in range(stages):
         st = scene.run_stage(CALM, params(stage_depth * 2.4**2, k, voxel, temperature, radius))
         log = scene.last_update_log()
+        t1 = time.perf_counter()
         caps.append(cap_volume(scene, voxel))
+        measuring += time.perf_counter() - t1
         runs.append(
             {
                 **{
@@ -115,7 +133,7 @@ def saturation(temperature: float, voxel: float, radius: float, stage_depth: flo
         )
         if k > 0 and caps[-1] - caps[-2] < 0.05 * caps[-1]:
             break  # saturated: the cap gains < 5 % per stage
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0 - measuring
     packages = sum(r["packages"] + r["slide_packages"] for r in runs)
     return {
         "temperature": temperature,
