@@ -89,6 +89,7 @@ void FluxDeposition::update(FluxRound round) {
   ledger_.rest(placed - gained, lastAt_, lastNormal_);
   acc_.clear();
   packages_.written(layer.region);
+  packages_.payDebt(layer.region);
   for (const FluxRest& s : layer.strays) {
     stats_.stray += s.volume;
     packages_.pack(s.volume, s.at);

@@ -185,13 +185,73 @@ void LocalLevelSetUpdater::written(const std::vector<Coord>& voxels) {
 double LocalLevelSetUpdater::renormalize() {
   double delta = 0.0;
   renormalized_ = 0;
+  lastRegion_.clear();
   for (size_t o = 0; o < grids_.size(); ++o) {
     auto& ch = changed_[o];
     if (ch.empty()) continue;
     delta += sweep(o, ch, nullptr);
+    lastRegion_.insert(lastRegion_.end(), ch.begin(), ch.end());
     ch.clear();
   }
   return delta;
+}
+
+double LocalLevelSetUpdater::shave(const std::vector<const FloatGrid*>& solids,
+                                   std::vector<Coord> voxels, double volume) {
+  if (!(volume > 0.0) || voxels.empty() || solids.size() != grids_.size()) return 0.0;
+  std::sort(voxels.begin(), voxels.end());
+  voxels.erase(std::unique(voxels.begin(), voxels.end()), voxels.end());
+  const size_t n = grids_.size(), m = voxels.size();
+  std::vector<FloatGrid::ConstAccessor> solid;
+  for (const FloatGrid* g : solids) solid.emplace_back(g->tree());
+  std::vector<float> phi(m * n), cap(m * n);
+  double before = 0.0;
+  for (size_t v = 0; v < m; ++v) {
+    float u = std::numeric_limits<float>::max();
+    for (size_t o = 0; o < n; ++o) {
+      phi[v * n + o] = acc_[o].getValue(voxels[v]);
+      cap[v * n + o] = std::min(solid[o].getValue(voxels[v]), float(w_));
+      u = std::min(u, phi[v * n + o]);
+    }
+    before += heaviside(u);
+  }
+  auto raised = [&](size_t i, double delta) {
+    return std::max(phi[i], std::min(float(phi[i] + delta), cap[i]));
+  };
+  // The loss grows with the raise, piecewise linearly: bisect for it.
+  auto loss = [&](double delta) {
+    double after = 0.0;
+    for (size_t v = 0; v < m; ++v) {
+      float u = std::numeric_limits<float>::max();
+      for (size_t o = 0; o < n; ++o) u = std::min(u, raised(v * n + o, delta));
+      after += heaviside(u);
+    }
+    return (before - after) * dx_ * dx_ * dx_;
+  };
+  double lo = 0.0, hi = dx_, got = loss(hi);
+  if (got > volume) {
+    got = 0.0;
+    for (int it = 0; it < 48 && got < volume * (1.0 - 1e-9); ++it) {
+      const double mid = 0.5 * (lo + hi), l = loss(mid);
+      if (l > volume) {
+        hi = mid;
+      } else {
+        lo = mid;
+        got = l;
+      }
+    }
+    hi = lo;
+  }
+  for (size_t v = 0; v < m; ++v)
+    for (size_t o = 0; o < n; ++o) {
+      const float nv = raised(v * n + o, hi);
+      if (nv == phi[v * n + o]) continue;
+      if (nv >= float(w_))
+        acc_[o].setValueOff(voxels[v], float(w_));
+      else
+        acc_[o].setValueOn(voxels[v], nv);
+    }
+  return got;
 }
 
 double LocalLevelSetUpdater::sweep(size_t o, std::vector<Coord>& ch, std::vector<Rec>* recs) {

@@ -71,8 +71,13 @@ void PackageDeposition::pack(double volume, const Vec3d& at) {
   const double gain = updater_.pack(d);
   const double dr = updater_.renormalize();
   ledger_.pack(volume, gain, dr);
+  payDebt(updater_.lastRegion());
   ++stats_.packedPackages;
   trace_.pack(at, gain + dr);
+}
+
+void PackageDeposition::payDebt(const std::vector<Coord>& region) {
+  if (ledger_.debt() > 0.0) ledger_.shaved(updater_.shave(solids_, region, ledger_.debt()));
 }
 
 void PackageDeposition::update() {
@@ -107,6 +112,7 @@ void PackageDeposition::update() {
     }
     spawn_(Rest{v, d.impact, d.normal, d.radius, d.generation + 1, bool(stopped_[i])});
   }
+  payDebt(updater_.lastRegion());
   if (p_.avalancheDepth > 0.0) avalanche();
   rec.collisions = buffer_.size();
   rec.writtenVoxels = updater_.writtenVoxels() - written0;

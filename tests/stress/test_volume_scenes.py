@@ -1,5 +1,5 @@
-"""Generated scenes (benchmarks/stress_scenes.py, series 2026) in which the packed rests once
-gained more snow than they carried, now gain no more.
+"""Generated scenes (benchmarks/stress_scenes.py, series 2026) in which the grid once gained
+more snow than came in, now gain no more.
 
 A rest is packed where the grid is too coarse for its stable shape: its shape is scaled until
 the gain measured on the grid (a one-voxel Heaviside of phi) is 0.9-1 of its volume. Writing
@@ -19,6 +19,13 @@ smallest scale is not written, and its buried voxels are no longer renormalised 
 were the old surface's, and what their renormalisation gained was booked against the rest.
 The invariant checked is the series' own: discarded >= -1e-3 of the snowfall, the tolerance of
 the bookkeeping itself.
+
+In few-package scenes the renormalisation after an update can gain more than the update's rests
+can pay, and with no later rests the debt stayed. The grid now gives the debt back where it
+gained it, by an even retreat of that update's surface (LocalLevelSetUpdater::shave), so the
+second group asks more: discarded >= -1e-6 of the snowfall. That is float phi's rounding of the
+shaved voxels, three orders under the bookkeeping's tolerance, and far under the 0.1-7.8 % of
+the snowfall these scenes made before.
 """
 
 from __future__ import annotations
@@ -34,6 +41,13 @@ FIELDS = (3.0, 8.0)  # the benchmark's two CFD winds: the series' scenes depend 
 @pytest.fixture(scope="module")
 def fields(tmp_path_factory):
     return tiny_cfd_fields(tmp_path_factory.mktemp("cfd"), FIELDS)
+
+
+# Scenes whose grid made 0.1-7.8 % of their snowfall: per package with one to four packages
+# and no relaxation or packing (18, 208, 544, 618, 808), and flux (481, 719) whose last packed
+# crumbs were re-distanced into more than they carried.
+GRID_MADE_SNOW = (18, 208, 544, 618, 808, 481, 719)
+SHAVED = 1e-6
 
 
 def check(index: int, fields: list) -> None:
@@ -55,3 +69,13 @@ def test_calm_scene_packs_no_more_than_its_rests():
 def test_cfd_scene_packs_no_more_than_its_rests(fields):
     assert scene_spec(SEED, 515, len(FIELDS)).wind == "cfd"
     check(515, fields)
+
+
+@pytest.mark.cfd
+@pytest.mark.parametrize("index", GRID_MADE_SNOW)
+def test_the_grid_gives_back_what_it_gained(index, fields):
+    spec = scene_spec(SEED, index, len(FIELDS))
+    result = run_scene(spec, fields if spec.wind == "cfd" else [])
+    stats = result["stats"]
+    assert result["failures"] == [], spec.label()
+    assert stats["discarded"] >= -SHAVED * stats["emitted"], spec.label()

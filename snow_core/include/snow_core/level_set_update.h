@@ -45,6 +45,18 @@ class LocalLevelSetUpdater {
   /// Renormalise the interior voxels changed since the last call; returns the change of the
   /// measured union volume (usually 0: the interface voxels are not touched).
   double renormalize();
+  /// The voxels, of all objects, that the last renormalize() looked at: what the last update
+  /// or pack wrote or buried.
+  const std::vector<Coord>& lastRegion() const { return lastRegion_; }
+
+  /// Take @a volume [m^3] off the union of the snow level sets: every grid's phi is raised by
+  /// one amount over @a voxels, at most a voxel and never above its solid in @a solids (one per
+  /// grid, the same order), so the surface there retreats evenly and stays a distance. How the
+  /// grid gives back volume it gained beyond what came in (the interior renormalisation at
+  /// buried creases), where it gained it. Returns the measured loss [m^3], which is @a volume
+  /// unless a voxel's retreat of the region holds less.
+  double shave(const std::vector<const FloatGrid*>& solids, std::vector<Coord> voxels,
+               double volume);
 
   /// Snow taken off by relax(): @a volume [m^3] lost around @a at, @a normal the new surface's.
   struct Removal {
@@ -135,6 +147,7 @@ class LocalLevelSetUpdater {
   std::vector<FloatGrid::Accessor> acc_;
   double dx_, w_;
   std::vector<std::vector<Coord>> changed_;
+  std::vector<Coord> lastRegion_;
   std::vector<Coord> recent_;  // written (or cut by relax()) since the last relax(), all objects
   bool recentUnique_ = true;   // recent_ holds no voxel twice: relax() need not sort it
   bool trackRecent_ = false;

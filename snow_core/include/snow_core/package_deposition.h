@@ -74,6 +74,10 @@ class PackageDeposition {
   /// The level sets were grown elsewhere (flux_deposition.h) in @a voxels: the next
   /// avalanche() looks at them too.
   void written(const std::vector<Coord>& voxels) { updater_.written(voxels); }
+  /// What the grid gained beyond the volume that came in (the ledger's debt, which the rests
+  /// could not pay) is taken off the level set over @a region, where it was gained: the grid
+  /// makes no snow.
+  void payDebt(const std::vector<Coord>& region);
 
  private:
   /// Book what the relaxation took off and send it back out as slide packages.

@@ -55,6 +55,11 @@ class VolumeLedger {
     debt_ -= rest < 0.0 ? rest : paid;
     if (rest - paid > 0.0) addCrumb(rest - paid, at, normal);
   }
+  /// The grid gave back @a loss [m^3] of its debt by taking it off the level set.
+  void shaved(double loss) {
+    deposited_ -= loss;
+    debt_ = std::max(0.0, debt_ - loss);
+  }
   /// Level-set gain beyond the volume available so far [m^3], owed by the next rests.
   double debt() const { return debt_; }
   /// Pool a crumb of @a volume from @a at, surface normal @a normal.
