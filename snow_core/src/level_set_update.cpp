@@ -205,6 +205,8 @@ double LocalLevelSetUpdater::shave(const std::vector<const FloatGrid*>& solids,
   std::vector<FloatGrid::ConstAccessor> solid;
   for (const FloatGrid* g : solids) solid.emplace_back(g->tree());
   std::vector<float> phi(m * n), cap(m * n);
+  // Only voxels whose union reads within a raise of a voxel of the ramp can change the measure.
+  std::vector<size_t> ramp;
   double before = 0.0;
   for (size_t v = 0; v < m; ++v) {
     float u = std::numeric_limits<float>::max();
@@ -213,7 +215,10 @@ double LocalLevelSetUpdater::shave(const std::vector<const FloatGrid*>& solids,
       cap[v * n + o] = std::min(solid[o].getValue(voxels[v]), float(w_));
       u = std::min(u, phi[v * n + o]);
     }
-    before += heaviside(u);
+    if (u > -1.5 * dx_ && u < 0.5 * dx_) {
+      ramp.push_back(v);
+      before += heaviside(u);
+    }
   }
   auto raised = [&](size_t i, double delta) {
     return std::max(phi[i], std::min(float(phi[i] + delta), cap[i]));
@@ -221,7 +226,7 @@ double LocalLevelSetUpdater::shave(const std::vector<const FloatGrid*>& solids,
   // The loss grows with the raise, piecewise linearly: bisect for it.
   auto loss = [&](double delta) {
     double after = 0.0;
-    for (size_t v = 0; v < m; ++v) {
+    for (size_t v : ramp) {
       float u = std::numeric_limits<float>::max();
       for (size_t o = 0; o < n; ++o) u = std::min(u, raised(v * n + o, delta));
       after += heaviside(u);
