@@ -89,7 +89,7 @@ void FluxDeposition::update(FluxRound round) {
   ledger_.rest(placed - gained, lastAt_, lastNormal_);
   acc_.clear();
   packages_.written(layer.region);
-  packages_.payDebt(layer.region);
+  grown_ = std::move(layer.region);
   for (const FluxRest& s : layer.strays) {
     stats_.stray += s.volume;
     packages_.pack(s.volume, s.at);
@@ -115,6 +115,12 @@ void FluxDeposition::update(FluxRound round) {
   ++stats_.updates;
   ++stats_.subSteps;
   stats_.updateSeconds += since(t0);
+}
+
+void FluxDeposition::close() {
+  // Each growth pays the last one's over-gain by growing less; after the last, none follows.
+  packages_.payDebt(grown_);
+  grown_.clear();
 }
 
 }  // namespace snow

@@ -2,6 +2,8 @@
 // angle-of-repose relaxation is in level_set_relax.cpp.
 #include "snow_core/level_set_update.h"
 
+#include <tbb/parallel_sort.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -199,7 +201,7 @@ double LocalLevelSetUpdater::renormalize() {
 double LocalLevelSetUpdater::shave(const std::vector<const FloatGrid*>& solids,
                                    std::vector<Coord> voxels, double volume) {
   if (!(volume > 0.0) || voxels.empty() || solids.size() != grids_.size()) return 0.0;
-  std::sort(voxels.begin(), voxels.end());
+  tbb::parallel_sort(voxels.begin(), voxels.end());
   voxels.erase(std::unique(voxels.begin(), voxels.end()), voxels.end());
   const size_t n = grids_.size(), m = voxels.size();
   std::vector<FloatGrid::ConstAccessor> solid;

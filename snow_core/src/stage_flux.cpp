@@ -49,6 +49,7 @@ void StageRunner::runFlux() {
     break;
   }
   deposition_->packCrumbs();
+  flux_->close();
 }
 
 void StageRunner::adaptPackageCount() {

@@ -46,6 +46,9 @@ class FluxDeposition {
   /// next growth; in the later rounds it is piled as f_c shapes where it settled. The repose
   /// relaxation follows every growth but the closing one.
   void update(FluxRound round);
+  /// Once the stage's last growth and packing are done: what the grid still gained beyond
+  /// what came in (the ledger's debt) is taken off the last growth's region.
+  void close();
 
   const Settles& settles() const { return settles_; }
   Settles releaseSettles() { return std::move(settles_); }
@@ -64,6 +67,7 @@ class FluxDeposition {
   std::vector<FluxRest> waiting_;  ///< over the last growth's cap (FluxLayer::over), for the next
   Settles settles_;
   Vec3d lastAt_{0.0}, lastNormal_{0.0, 0.0, 1.0};  ///< the last settle: where crumbs start
+  std::vector<Coord> grown_;  ///< the last growth's region: where a debt left at the end goes
 };
 
 }  // namespace snow
