@@ -102,6 +102,11 @@ def run_checked(scene, wind, p, label="", defer=False, trace=False):
     slope = scene.max_slope_deg() if stats.deposited > 0 else 0.0
     if slope > bound:
         gaps.append(f"slope {slope:.1f}° > bound {bound:.1f}°")
+    # The figures of docs/validation-stress.md: `pytest -m stress -rP` shows them.
+    print(
+        f"{label}: slope {slope:.1f}° (bound {bound:.1f}°), discarded "
+        f"{stats.discarded / stats.emitted:.2%}, packed {stats.packed / stats.emitted:.2%}"
+    )
     if defer:  # the caller asserts more first, then calls report_gaps
         return stats, gaps
     report_gaps(label, gaps)

@@ -80,14 +80,15 @@ def test_a_deep_snowfall_grows_in_thin_layers_instead_of_piling():
     assert (d > 0).mean() == 1.0
 
 
-def test_a_shadow_edge_is_no_wider_than_the_kernel_and_two_voxels():
+@pytest.mark.parametrize("radius", [2.0, 3.0])  # the schema's default and the largest kernel
+def test_a_shadow_edge_is_no_wider_than_the_kernel_and_two_voxels(radius):
     # Windless, no lift: packages fall straight down from a source whose edge is x = 0, so
     # the snow's own edge is a step there and all its width is the deposition's. The kernel
-    # (radius 2 voxels) alone gives a 10-90 % rise of about 0.9 R; the bound allows 2 voxels
+    # (radius R voxels) alone gives a 10-90 % rise of about 0.9 R; the bound allows 2 voxels
     # more for the landing on the layer's rim and the growth. A landing test sized by the
     # light package's own volume cancelled most landings on a voxel's roughness and moved
     # them a package radius away: 10-11 cm here.
-    voxel, radius = 0.02, 2.0
+    voxel = 0.02
     profile, step, x0, stats = shadow_edge("flux", voxel, radius, seed=3)
     assert rise_width(profile, step, x0, PLATEAU) <= (radius + 2) * voxel
     assert stats.cancelled == 0  # flat ground holds every landing
