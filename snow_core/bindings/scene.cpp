@@ -67,12 +67,13 @@ void bindMeasures(nb::class_<Scene>& scene) {
           "((xmin,ymin,zmin),(xmax,ymax,zmax)) of the union of snow and solid active voxels.")
       .def(
           "sample_phi",
-          [](const Scene& s, const Points& pts) {
-            auto v = s.samplePhi(points3(pts, "points"));
+          [](const Scene& s, const Points& pts, const std::string& object) {
+            auto v = s.samplePhi(points3(pts, "points"), object);
             const size_t n = v.size();
             return toNumpy(std::move(v), {n});
           },
-          "points"_a, "Union snow level set (trilinear) at points (N,3).")
+          "points"_a, "object"_a = "",
+          "Union snow level set (trilinear) at points (N,3), or one object's snow alone.")
       .def(
           "sample_solid_phi",
           [](const Scene& s, const Points& pts) {

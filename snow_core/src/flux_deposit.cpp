@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace snow {
 
@@ -139,6 +140,10 @@ double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& ow
         if (wk <= 0.0) continue;
         const float v = oa.getValue(t);
         if (v <= -float(w)) continue;  // deep inside: stays inside
+        // Inside another object's snow (the ground's snow at a wall's foot reaching into the
+        // house): the union hides a layer there, so it would hold none of the volume and the
+        // corrections would grow the whole pattern instead. Neither layer nor area there.
+        if (grids.size() > 1 && lower(std::numeric_limits<float>::max(), t) < 0.0f) continue;
         if (!oa.isValueOn(t)) {
           // Outside the band: extended where the surface will move out to it.
           if (zn > 0.0) list.push_back({t, wk});

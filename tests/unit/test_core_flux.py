@@ -190,6 +190,28 @@ def test_flux_snow_volume_is_what_the_packages_brought_when_piles_are_packed():
     assert packed > 0.01 * 0.2  # the case packs: it tests what it says
 
 
+def test_a_layer_at_a_walls_foot_is_not_spread_into_the_wall():
+    # Snow falls straight down beside a block standing on a slab. The ground's snow runs on
+    # under the block, where the union hides it: a layer spread there, and the block's face
+    # counted as the layer's area, thinned the layer along the wall, and the corrections took
+    # the volume from everywhere else (on `houses`, from the drifts at the walls' feet). One
+    # voxel from the wall the layer read 0.40 of its depth further out; with the voxels
+    # inside the block left out, 0.70. The block's face outside it, within the delta's 1.5
+    # voxels, still counts as area there (docs/deposition.md, Open).
+    voxel = 0.02
+    scene = sc.Scene(voxel_size=voxel, half_width=3)
+    scene.add_object("ground", *box((-0.8, -0.8, -0.2), (0.8, 0.8, 0.0)), 0.5)
+    scene.add_object("block", *box((-0.2, -0.2, -0.1), (0.2, 0.2, 0.3)), 0.5)
+    p = flux_params(2 * voxel * 0.4 * 1.2, (0.2, -0.6, 0.8), (0.4, 0, 0), (0, 1.2, 0), 40000)
+    p.lift_radius_max = 0.0  # straight down, beside the block: nothing lands on it
+    stats = scene.run_stage(CALM, p)
+    assert closes(stats) < 1e-3
+    at_wall = np.asarray(scene.depth_raster((0.2 + voxel, -0.15), voxel, 1, 16)).mean()
+    further = np.asarray(scene.depth_raster((0.4, -0.15), voxel, 1, 16)).mean()
+    assert further == pytest.approx(2 * voxel, rel=0.1)  # the snowfall's depth
+    assert at_wall > 0.5 * further
+
+
 def test_error_estimate_matches_the_spread_over_seeds():
     # The reported standard error of each 20 cm cell's deposit against the standard deviation
     # of that deposit over eight seeds: an honest estimator puts their median ratio near 1.

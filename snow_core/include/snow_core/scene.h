@@ -73,7 +73,9 @@ class Scene {
   uint64_t voxelCount() const;
   /// World bounds of the union snow union solid; false when the scene is empty.
   bool bounds(Vec3d& lo, Vec3d& hi) const;
-  std::vector<double> samplePhi(const std::vector<Vec3d>& p) const;
+  /// The union of the snow level sets at @a p (trilinear), or the snow of the object named
+  /// @a object alone, which the union hides where another object's snow holds it.
+  std::vector<double> samplePhi(const std::vector<Vec3d>& p, const std::string& object = "") const;
   std::vector<double> sampleSolidPhi(const std::vector<Vec3d>& p) const;
   std::string checkLevelSets() const;
   /// Voxels failing OpenVDB's Eikonal test (|grad phi|^2 in [0.5, 1.5] at the zero crossing)
