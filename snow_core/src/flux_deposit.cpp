@@ -143,7 +143,8 @@ double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& ow
         // Inside another object's snow (the ground's snow at a wall's foot reaching into the
         // house): the union hides a layer there, so it would hold none of the volume and the
         // corrections would grow the whole pattern instead. Neither layer nor area there.
-        if (grids.size() > 1 && lower(std::numeric_limits<float>::max(), t) < 0.0f) continue;
+        const float others = lower(std::numeric_limits<float>::max(), t);
+        if (others < 0.0f) continue;
         if (!oa.isValueOn(t)) {
           // Outside the band: extended where the surface will move out to it.
           if (zn > 0.0) list.push_back({t, wk});
@@ -162,7 +163,7 @@ double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& ow
           if (g.dot(s.up) < s.minUp * gl) continue;  // steeper than snow rests on
         }
         list.push_back({t, wk});
-        const float u = lower(v, t);
+        const float u = std::min(v, others);  // the union's value
         if (std::fabs(u) < eps) {
           for (int k = 0; k < 6; ++k) n6[k] = lower(n6[k], t + step[k]);
           const Vec3d gu = Vec3d(n6[0] - n6[1], n6[2] - n6[3], n6[4] - n6[5]) * (0.5 * (1.0 / dx));

@@ -251,9 +251,10 @@ bool Scene::bounds(Vec3d& lo, Vec3d& hi) const {
 std::vector<double> Scene::samplePhi(const std::vector<Vec3d>& p, const std::string& object) const {
   if (objects_.empty()) throw std::invalid_argument("the scene has no objects");
   std::vector<const FloatGrid*> grids;
-  for (const auto& o : objects_)
-    if (object.empty() || o.name == object) grids.push_back(o.snow.get());
-  if (grids.empty()) throw std::invalid_argument("sample_phi: no object named '" + object + "'");
+  if (object.empty())
+    for (const auto& o : objects_) grids.push_back(o.snow.get());
+  else
+    grids.push_back(objects_[indexOf(object)].snow.get());
   std::vector<double> out(p.size());
   UnionField f(grids, dx_);
   for (size_t i = 0; i < p.size(); ++i) out[i] = f.phi(p[i]);
