@@ -11,6 +11,14 @@ namespace snow {
 namespace {
 constexpr double kPi = 3.14159265358979323846;
 Vec3d vec(const std::array<double, 3>& a) { return Vec3d(a[0], a[1], a[2]); }
+
+/// Object @a obj's own unit normal at @a x, read where no other object hides its snow; the
+/// collision's normal @a n where that gradient is too weak to give one (as for a collision).
+Vec3d objectNormal(UnionField& field, size_t obj, const Vec3d& x, const Vec3d& n) {
+  if (field.size() < 2) return n;
+  const Vec3d g = field.visibleGrad(obj, x);
+  return g.length() >= 0.2 ? g.unitSafe() : n;
+}
 }  // namespace
 
 PackageMover::PackageMover(const StageParams& p, const Wind& wind,
@@ -40,6 +48,22 @@ bool PackageMover::snap(UnionField& field, Vec3d& x) const {
     if (gl < 0.2) return false;
     x -= g * ((phi < 0.0 ? 1.1 : 0.9) * phi / gl);
   }
+  return true;
+}
+
+bool PackageMover::crossing(UnionField& field, const Vec3d& from, Vec3d& x) const {
+  // Eq. 3.18 bounds a step by 0.9 * 2 beta because a step starts at phi >= beta (nearer, it
+  // collides) and so ends where the band still gives a normal. A step from nearer (a package
+  // lifted back onto the surface starts at phi = 0) can end beyond the band, inside a solid
+  // thicker than it, where snap() finds no normal: lifted again, it stepped through again
+  // until its step limit. Where the step went in is found by bisection instead.
+  if (!(field.phi(from) >= 0.0)) return false;
+  Vec3d out = from, in = x;
+  for (int it = 0; it < 30 && (out - in).length() > 1e-3 * dx_; ++it) {
+    const Vec3d mid = 0.5 * (out + in);
+    (field.phi(mid) < 0.0 ? in : out) = mid;
+  }
+  x = out;
   return true;
 }
 
@@ -138,7 +162,8 @@ bool PackageMover::fly(Package& pk, UnionField& field, PhiAt& last, Event& ev) c
   if (phi >= beta_) return false;
   if (!(phi < 0.0) && !(field.grad(f.x).dot(f.x - prev) < 0.0)) return false;
   Vec3d xc = f.x;
-  if (!snap(field, xc)) return false;
+  if (!snap(field, xc) && !(phi < 0.0 && crossing(field, prev, xc) && snap(field, xc)))
+    return false;
   const Vec3d g = field.grad(xc);
   if (g.length() < 0.2) return false;
   const Vec3d n = g.unitSafe();
@@ -152,6 +177,7 @@ bool PackageMover::fly(Package& pk, UnionField& field, PhiAt& last, Event& ev) c
     ev.kind = EventKind::kDeposit;
     ev.deposit = ct.deposit;
     ev.deposit.object = int(obj);
+    ev.objectNormal = objectNormal(field, obj, xc, n);
   } else {
     ev.kind = EventKind::kSplit;
   }
@@ -201,6 +227,7 @@ bool PackageMover::slide(Package& pk, UnionField& field, Event& ev) const {
     ev.deposit.object = int(obj);
     ev.impact = f.x;
     ev.normal = n;
+    ev.objectNormal = objectNormal(field, obj, f.x, n);
     return true;
   }
   f.u -= n * f.u.dot(n);  // stay on the tangent plane

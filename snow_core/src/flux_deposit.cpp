@@ -141,10 +141,13 @@ double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& ow
         const float v = oa.getValue(t);
         if (v <= -float(w)) continue;  // deep inside: stays inside
         // Inside another object's snow (the ground's snow at a wall's foot reaching into the
-        // house): the union hides a layer there, so it would hold none of the volume and the
-        // corrections would grow the whole pattern instead. Neither layer nor area there.
+        // house): where the union's measure reads the voxel as full snow whatever this object's
+        // snow is there (rampHeaviside), a layer would hold none of the volume and the
+        // corrections would grow the whole pattern instead. Neither layer nor area there. A
+        // voxel centred on the other object's face is measured, and takes its layer: left out,
+        // the own snow would dip along the face, and its normal there lean into it.
         const float others = lower(std::numeric_limits<float>::max(), t);
-        if (others < 0.0f) continue;
+        if (others <= -0.5f * float(dx)) continue;
         if (!oa.isValueOn(t)) {
           // Outside the band: extended where the surface will move out to it.
           if (zn > 0.0) list.push_back({t, wk});
@@ -163,8 +166,11 @@ double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& ow
           if (g.dot(s.up) < s.minUp * gl) continue;  // steeper than snow rests on
         }
         list.push_back({t, wk});
+        // The area is the union's interface where this object's snow is the union's surface:
+        // only there does its layer change the union's volume. The other object's face beside
+        // it (a wall above the ground's snow) takes none of this layer's volume.
         const float u = std::min(v, others);  // the union's value
-        if (std::fabs(u) < eps) {
+        if (std::fabs(u) < eps && v <= others) {
           for (int k = 0; k < 6; ++k) n6[k] = lower(n6[k], t + step[k]);
           const Vec3d gu = Vec3d(n6[0] - n6[1], n6[2] - n6[3], n6[4] - n6[5]) * (0.5 * (1.0 / dx));
           norm += wk * delta(u) * gu.length() * dx3;

@@ -48,7 +48,7 @@ FluxDeposition::FluxDeposition(Scene& scene, const StageParams& p, double thetaA
 }
 
 void FluxDeposition::settle(const Package& pk, const Event& ev) {
-  acc_.add(size_t(ev.deposit.object), ev.impact, ev.normal, pk.volume);
+  acc_.add(size_t(ev.deposit.object), ev.impact, ev.objectNormal, pk.volume);
   settles_.add(ev.impact, pk.volume, pk.batch);
   lastAt_ = ev.impact;
   lastNormal_ = ev.normal;

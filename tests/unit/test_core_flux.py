@@ -192,12 +192,11 @@ def test_flux_snow_volume_is_what_the_packages_brought_when_piles_are_packed():
 
 def test_a_layer_at_a_walls_foot_is_not_spread_into_the_wall():
     # Snow falls straight down beside a block standing on a slab. The ground's snow runs on
-    # under the block, where the union hides it: a layer spread there, and the block's face
-    # counted as the layer's area, thinned the layer along the wall, and the corrections took
-    # the volume from everywhere else (on `houses`, from the drifts at the walls' feet). One
-    # voxel from the wall the layer read 0.40 of its depth further out; with the voxels
-    # inside the block left out, 0.70. The block's face outside it, within the delta's 1.5
-    # voxels, still counts as area there (docs/deposition.md, Open).
+    # under the block, where the union hides it, and the union's interface there is the
+    # block's face. A layer spread inside the block, or normalised by the block's face as its
+    # area, thins along the wall, and the corrections make up its volume over the whole layer
+    # (on `houses`, taken from the drifts at the walls' feet). One voxel from the wall the layer
+    # read 0.40 of its depth further out with both, 0.71 with the face alone; 0.76-0.90 now.
     voxel = 0.02
     scene = sc.Scene(voxel_size=voxel, half_width=3)
     scene.add_object("ground", *box((-0.8, -0.8, -0.2), (0.8, 0.8, 0.0)), 0.5)
@@ -207,9 +206,17 @@ def test_a_layer_at_a_walls_foot_is_not_spread_into_the_wall():
     stats = scene.run_stage(CALM, p)
     assert closes(stats) < 1e-3
     at_wall = np.asarray(scene.depth_raster((0.2 + voxel, -0.15), voxel, 1, 16)).mean()
-    further = np.asarray(scene.depth_raster((0.4, -0.15), voxel, 1, 16)).mean()
-    assert further == pytest.approx(2 * voxel, rel=0.1)  # the snowfall's depth
-    assert at_wall > 0.5 * further
+    further = np.asarray(scene.depth_raster((0.36, -0.15), voxel, 8, 16)).mean()
+    # What the layer lacks under the kernel's edge at the wall, spread by the corrections over
+    # the 20 voxels of the snowfall's width, is under 1 % of its depth (0.7 % here, seeds
+    # scatter by 0.1 %); with the block's face counted as area it was 2.3 %.
+    assert further == pytest.approx(2 * voxel, rel=0.015)
+    assert at_wall > 0.7 * further
+    # The snow settling at the wall's foot is spread, not packed as f_c shapes. When the
+    # ground's voxels centred on the block's face took no layer, the ground's snow dipped
+    # along the face, the normals there leaned into the wall, and their kernels found too
+    # little ground: 0.3 % of the snowfall went stray.
+    assert stats.stray < 1e-3 * stats.emitted
 
 
 def test_error_estimate_matches_the_spread_over_seeds():

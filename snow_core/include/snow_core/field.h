@@ -104,6 +104,33 @@ class UnionField {
     return g;
   }
 
+  /// Gradient (step one voxel) at @a p of grid @a g alone, read only where no other grid's snow
+  /// hides it: a difference across a point inside another object is taken one-sided from the
+  /// visible side, and an axis hidden on both sides reads 0. Where the ground meets a wall,
+  /// the ground's snow under the wall is not its surface; read across it, the ground's normal
+  /// at the wall's foot leans into the wall.
+  Vec3d visibleGrad(size_t g, const Vec3d& p) {
+    auto hidden = [&](const Vec3d& q) {
+      for (size_t o = 0; o < acc_.size(); ++o)
+        if (o != g && phi(o, q) < 0.0) return true;
+      return false;
+    };
+    const double here = phi(g, p);
+    Vec3d out(0.0);
+    for (int a = 0; a < 3; ++a) {
+      Vec3d e(0.0);
+      e[a] = dx_;
+      const bool hp = hidden(p + e), hm = hidden(p - e);
+      if (!hp && !hm)
+        out[a] = (phi(g, p + e) - phi(g, p - e)) * (0.5 * inv_);
+      else if (!hp)
+        out[a] = (phi(g, p + e) - here) * inv_;
+      else if (!hm)
+        out[a] = (here - phi(g, p - e)) * inv_;
+    }
+    return out;
+  }
+
   /// Central-difference gradient of the union voxel values at grid point @a ijk.
   Vec3d gradVoxel(const Coord& ijk) {
     return Vec3d(voxel(ijk.offsetBy(1, 0, 0)) - voxel(ijk.offsetBy(-1, 0, 0)),

@@ -64,6 +64,9 @@ class PackageMover {
   bool slide(Package& pk, UnionField& field, Event& ev) const;
   bool snap(UnionField& field, Vec3d& x) const;
   bool escape(UnionField& field, Vec3d& x) const;
+  /// Where the step from @a from (outside the snow) to @a x (inside) went in: @a x is moved
+  /// there; false when @a from is inside too.
+  bool crossing(UnionField& field, const Vec3d& from, Vec3d& x) const;
   /// Counts a step; true (with @a ev filled) past @a maxSteps or outside the domain.
   bool outOfBounds(Package& pk, int maxSteps, Event& ev) const;
   bool trapped(Package& pk, Event& ev) const;
