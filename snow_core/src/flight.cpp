@@ -177,7 +177,7 @@ bool PackageMover::fly(Package& pk, UnionField& field, PhiAt& last, Event& ev) c
     ev.kind = EventKind::kDeposit;
     ev.deposit = ct.deposit;
     ev.deposit.object = int(obj);
-    ev.objectNormal = objectNormal(field, obj, xc, n);
+    if (p_.flux()) ev.objectNormal = objectNormal(field, obj, xc, n);
   } else {
     ev.kind = EventKind::kSplit;
   }
@@ -227,7 +227,7 @@ bool PackageMover::slide(Package& pk, UnionField& field, Event& ev) const {
     ev.deposit.object = int(obj);
     ev.impact = f.x;
     ev.normal = n;
-    ev.objectNormal = objectNormal(field, obj, f.x, n);
+    if (p_.flux()) ev.objectNormal = objectNormal(field, obj, f.x, n);
     return true;
   }
   f.u -= n * f.u.dot(n);  // stay on the tangent plane

@@ -147,7 +147,7 @@ double Spreader::weights(const FluxAccumulator::Source& src, const FloatGrid& ow
         // voxel centred on the other object's face is measured, and takes its layer: left out,
         // the own snow would dip along the face, and its normal there lean into it.
         const float others = lower(std::numeric_limits<float>::max(), t);
-        if (others <= -0.5f * float(dx)) continue;
+        if (rampHeaviside(others, dx) >= 1.0) continue;
         if (!oa.isValueOn(t)) {
           // Outside the band: extended where the surface will move out to it.
           if (zn > 0.0) list.push_back({t, wk});

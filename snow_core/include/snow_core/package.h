@@ -66,8 +66,8 @@ struct Event {
   CollisionVerdict verdict = CollisionVerdict::kUnstable;
   Deposit deposit;  ///< kDeposit
   Vec3d impact{0.0}, normal{0.0, 0.0, 1.0};
-  /// kDeposit: the deposit object's own normal, read where no other object hides its snow
-  /// (UnionField::visibleGrad); a flux layer is spread over that object's snow about it.
+  /// kDeposit with the flux deposition: the deposit object's own normal, read where no other
+  /// object hides its snow (UnionField::visibleGrad); the layer is spread about it.
   Vec3d objectNormal{0.0, 0.0, 1.0};
   bool released = false;    ///< dropped off the surface into flight on the way
   uint32_t hops = 0;        ///< landings in a scour zone that saltated on
